@@ -1,0 +1,450 @@
+r"""The per-agent QP of a TFCBF controller: exact solver, OSQP reference, KKT check.
+
+Problem (theory.md §6.2; architecture.md §8). The paper's "QP based formulation"
+(Sharifi & Dimarogonas, Section III) is ``min 1/2 z^T z`` over ``z = (u_k, eps_k)``
+subject to the fixed-time CBF constraint, i.e. ``q_i = 1``, ``p = 1``, no input
+bounds. The tool generalises it to diagonal input weights, a slack weight ``p``
+(the spec's ``slack_weight``, which must be large, theory.md §6.3), a nominal
+input and a box::
+
+    min_{u, eps}  1/2 sum_i q_i (u_i - unom_i)^2 + 1/2 p eps^2
+    s.t.          a . u + eps >= c,   lb_i <= u_i <= ub_i,   eps >= 0
+
+with ``a = dH/dx_k g_k`` and ``c = delta - rho(H) - dH/dt - dH/dx_k f_k``;
+``q_i > 0``, ``p > 0``, ``lb_i <= ub_i`` (either may be infinite), ``unom``
+finite (default 0). It is always feasible (``eps`` large) and strictly convex.
+
+KKT conditions. With ``lam >= 0`` the multiplier of ``a . u + eps >= c``::
+
+    u_i(lam) = clip(unom_i + lam a_i / q_i, lb_i, ub_i),   eps(lam) = lam / p,
+    lam >= 0,   phi(lam) >= c,   lam (phi(lam) - c) = 0,
+    phi(lam) = a . u(lam) + lam / p.
+
+(``eps >= 0`` is never active: ``eps = lam / p >= 0``.) Each ``a_i u_i(lam)`` is
+continuous and non-decreasing, because ``u_i`` moves in the direction of
+``a_i`` until it is clipped, and ``lam / p`` is strictly increasing; so ``phi`` is
+continuous, piecewise affine and strictly increasing. Therefore
+
+* if ``phi(0) = a . clip(unom, lb, ub) >= c``: ``lam = 0``, ``u = clip(unom)``,
+  ``eps = 0``;
+* else ``lam`` is the unique root of ``phi(lam) = c`` in ``(0, inf)``.
+
+Algorithm (:func:`solve_tiny`, and ``tfcbf_qp_solve`` in
+``runtime/tfcbf_qp.c``). Component ``i`` with ``a_i != 0`` is free for
+``lam in [t_in_i, t_out_i]``: ``unom_i + lam a_i/q_i`` enters the box at
+``t_in_i`` (0 when ``unom_i`` is inside) and leaves it at ``t_out_i`` (``inf``
+when the bound in the direction of ``a_i`` is infinite). The finite
+breakpoints ``> 0`` (at most ``2m``) are sorted (insertion sort). On each segment
+``[lo, hi]`` between consecutive distinct breakpoints
+``phi(lam) = base + slope * lam`` with ``slope = 1/p + sum_{free} a_i^2/q_i`` and
+``base = sum_{free} a_i unom_i + sum_{clipped} a_i u_i``, recomputed on each
+segment. The first segment with ``phi(hi) >= c`` (the last has ``hi = inf``)
+holds the root ``lam = (c - base) / slope``, clamped to ``[lo, hi]``. Without
+bounds and ``unom = 0`` this is ``lam = max(0, c) / (sum a_i^2/q_i + 1/p)``;
+``a = 0`` gives ``lam = c p``. The result is exact up to rounding.
+
+Bit-for-bit parity. :func:`solve_tiny` uses Python floats and the same
+floating-point operations in the same order as the C (double build), so the two
+agree bitwise; change them together. Error codes are those of
+``runtime/tfcbf_types.h`` (``STATUS_*`` here); bad input raises :class:`QPError`
+carrying the code the C function returns.
+
+Extension. A second halfspace (e.g. an inter-agent collision CBF) breaks the
+single-multiplier structure this solver relies on. For that case
+use CasADi's ``qrqp`` conic solver (code-generates to self-contained C) or
+OSQP/DAQP embedded. Behind :func:`make_qp` they would all keep the same
+``solve`` interface, with ``a``/``c`` becoming a matrix and a vector; this module
+holds the QP and nothing else.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+__all__ = [
+    "QPSolution",
+    "QPError",
+    "solve_tiny",
+    "TinyQP",
+    "OsqpQP",
+    "make_qp",
+    "kkt_residual",
+    "objective",
+    "STATUS_OK",
+    "STATUS_INACTIVE",
+    "STATUS_ERR_ARG",
+    "STATUS_ERR_NONFINITE",
+    "STATUS_ERR_WEIGHT",
+    "STATUS_ERR_BOUNDS",
+    "STATUS_ERR_NUMERIC",
+    "STATUS_ERR_EVAL",
+    "STATUS_MESSAGES",
+]
+
+# Mirror of enum tfcbf_status (runtime/tfcbf_types.h) and tfcbf_status_message.
+STATUS_OK = 0
+STATUS_INACTIVE = 1
+STATUS_ERR_ARG = -1
+STATUS_ERR_NONFINITE = -2
+STATUS_ERR_WEIGHT = -3
+STATUS_ERR_BOUNDS = -4
+STATUS_ERR_NUMERIC = -5
+STATUS_ERR_EVAL = -6
+
+STATUS_MESSAGES = {
+    STATUS_OK: "ok",
+    STATUS_INACTIVE: "ok, no barrier term active",
+    STATUS_ERR_ARG: "bad argument (NULL pointer or dimension <= 0)",
+    STATUS_ERR_NONFINITE: "non-finite input",
+    STATUS_ERR_WEIGHT: "weight not positive",
+    STATUS_ERR_BOUNDS: "inconsistent input bounds",
+    STATUS_ERR_NUMERIC: "non-finite result",
+    STATUS_ERR_EVAL: "function evaluation failed",
+}
+
+_INF = math.inf
+
+
+class QPError(Exception):
+    """The QP could not be solved: bad input, overflow, or a solver failure.
+
+    ``status`` is the runtime status code (``STATUS_*``) or, for OSQP
+    failures, ``None`` with the OSQP status in the message.
+    """
+
+    def __init__(self, message: str, status: int | None = None):
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """Optimal ``u`` (shape ``(m,)``, read-only), slack ``eps``, multiplier ``lam``
+    of ``a . u + eps >= c`` and ``status`` (0 = solved)."""
+
+    u: np.ndarray
+    eps: float
+    lam: float
+    status: int
+
+
+# ----------------------------------------------------------------------------
+# Exact solver. Every helper mirrors the static function of the same name in
+# tfcbf_qp.c; keep the operations and their order identical.
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    if v < lo:
+        v = lo
+    if v > hi:
+        v = hi
+    return v
+
+
+def _breaks(ai: float, qi: float, lbi: float, ubi: float, ui: float):
+    """(t_in, t_out, v_out) of a component with a_i != 0."""
+    if ai > 0.0:
+        t_in = (lbi - ui) * qi / ai if ui < lbi else 0.0
+        t_out = (ubi - ui) * qi / ai if ubi < _INF else _INF
+        return t_in, t_out, ubi
+    t_in = (ubi - ui) * qi / ai if ui > ubi else 0.0
+    t_out = (lbi - ui) * qi / ai if lbi > -_INF else _INF
+    return t_in, t_out, lbi
+
+
+def _free(ai, qi, lbi, ubi, ui, lo, hi):
+    """(is_free, value) of a component with a_i != 0 on the segment (lo, hi)."""
+    t_in, t_out, v_out = _breaks(ai, qi, lbi, ubi, ui)
+    if t_out <= lo:
+        return False, v_out
+    if t_in >= hi:
+        return False, _clip(ui, lbi, ubi)
+    return True, ui
+
+
+def _affine(m, a, q, p, lb, ub, un, lo, hi):
+    """(base, slope) of phi on the segment (lo, hi)."""
+    b = 0.0
+    s = 1.0 / p
+    for i in range(m):
+        if a[i] == 0.0:
+            continue
+        free, v = _free(a[i], q[i], lb[i], ub[i], un[i], lo, hi)
+        if free:
+            b = b + a[i] * v
+            s = s + a[i] * a[i] / q[i]
+        else:
+            b = b + a[i] * v
+    return b, s
+
+
+def _inputs(m, a, q, lb, ub, un, lo, hi, lam):
+    u = [0.0] * m
+    for i in range(m):
+        if a[i] == 0.0:
+            u[i] = _clip(un[i], lb[i], ub[i])
+            continue
+        free, v = _free(a[i], q[i], lb[i], ub[i], un[i], lo, hi)
+        u[i] = _clip(un[i] + lam * a[i] / q[i], lb[i], ub[i]) if free else v
+    return u
+
+
+def _breakpoints(m, a, q, lb, ub, un):
+    w = []
+    for i in range(m):
+        if a[i] == 0.0:
+            continue
+        t_in, t_out, _ = _breaks(a[i], q[i], lb[i], ub[i], un[i])
+        if 0.0 < t_in < _INF:
+            w.append(t_in)
+        if 0.0 < t_out < _INF:
+            w.append(t_out)
+    for i in range(1, len(w)):  # insertion sort, ascending
+        x = w[i]
+        j = i - 1
+        while j >= 0 and w[j] > x:
+            w[j + 1] = w[j]
+            j -= 1
+        w[j + 1] = x
+    return w
+
+
+def _isfinite(x: float) -> bool:
+    return -_INF < x < _INF
+
+
+def _check(m, a, c, q, p, lb, ub, un) -> int:
+    if not (_isfinite(c) and _isfinite(p)):
+        return STATUS_ERR_NONFINITE
+    for i in range(m):
+        if not (_isfinite(a[i]) and _isfinite(q[i]) and _isfinite(un[i])):
+            return STATUS_ERR_NONFINITE
+    if not p > 0.0:
+        return STATUS_ERR_WEIGHT
+    for i in range(m):
+        if not q[i] > 0.0:
+            return STATUS_ERR_WEIGHT
+    for i in range(m):
+        if not lb[i] <= ub[i] or lb[i] >= _INF or ub[i] <= -_INF:
+            return STATUS_ERR_BOUNDS
+    return STATUS_OK
+
+
+def _floats(x, m: int, name: str) -> list[float]:
+    """x as a list of m Python floats; a scalar is broadcast."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0:
+        return [float(arr)] * m
+    if arr.shape != (m,):
+        raise QPError(f"{name} has shape {arr.shape}, expected ({m},)", STATUS_ERR_ARG)
+    return arr.tolist()
+
+
+def _prepare(a, c, q, p, lb, ub, unom):
+    """Validated inputs as Python floats: (m, a, c, q, p, lb, ub, unom)."""
+    a_arr = np.asarray(a, dtype=float)
+    if a_arr.ndim != 1 or a_arr.shape[0] == 0:
+        raise QPError(f"a must be a non-empty vector, got shape {a_arr.shape}", STATUS_ERR_ARG)
+    m = a_arr.shape[0]
+    av = a_arr.tolist()
+    qv = _floats(q, m, "q")
+    lbv = _floats(lb, m, "lb")
+    ubv = _floats(ub, m, "ub")
+    unv = [0.0] * m if unom is None else _floats(unom, m, "unom")
+    cf, pf = float(c), float(p)
+    st = _check(m, av, cf, qv, pf, lbv, ubv, unv)
+    if st != STATUS_OK:
+        raise QPError(f"QP input rejected: {STATUS_MESSAGES[st]}", st)
+    return m, av, cf, qv, pf, lbv, ubv, unv
+
+
+def solve_tiny(a, c, q, p, lb, ub, unom=None) -> QPSolution:
+    """Exact solution of the QP above (Python twin of ``tfcbf_qp_solve``).
+
+    a: (m,) constraint row; c: right-hand side; q: (m,) or scalar input weights
+    (> 0); p: slack weight (> 0); lb, ub: (m,) or scalar bounds (may be
+    +-inf); unom: (m,) nominal input or None (= 0). Raises :class:`QPError`
+    with the C status code on bad input or overflow.
+    """
+    m, a, c, q, p, lb, ub, un = _prepare(a, c, q, p, lb, ub, unom)
+    u = [_clip(un[i], lb[i], ub[i]) for i in range(m)]
+    phi0 = 0.0
+    for i in range(m):
+        phi0 = phi0 + a[i] * u[i]
+    if phi0 >= c:  # constraint inactive at the nominal input
+        return _solution(u, 0.0, 0.0, STATUS_OK)
+    w = _breakpoints(m, a, q, lb, ub, un)
+    lo, hi = 0.0, _INF
+    b, s = 0.0, 1.0
+    found = False
+    for hi in w:  # first segment with phi(hi) >= c
+        if hi <= lo:
+            continue
+        b, s = _affine(m, a, q, p, lb, ub, un, lo, hi)
+        if b + s * hi >= c:
+            found = True
+            break
+        lo = hi
+    if not found:
+        hi = _INF
+        b, s = _affine(m, a, q, p, lb, ub, un, lo, hi)
+    lam = (c - b) / s
+    if lam < lo:
+        lam = lo
+    if lam > hi:
+        lam = hi
+    u = _inputs(m, a, q, lb, ub, un, lo, hi, lam)
+    eps = lam / p
+    if not (_isfinite(lam) and _isfinite(eps) and all(_isfinite(x) for x in u)):
+        raise QPError(f"QP failed: {STATUS_MESSAGES[STATUS_ERR_NUMERIC]}", STATUS_ERR_NUMERIC)
+    return _solution(u, eps, lam, STATUS_OK)
+
+
+def _solution(u: Sequence[float], eps: float, lam: float, status: int) -> QPSolution:
+    arr = np.array(u, dtype=float)
+    arr.flags.writeable = False
+    return QPSolution(u=arr, eps=float(eps), lam=float(lam), status=status)
+
+
+class TinyQP:
+    """:func:`solve_tiny` behind the back-end interface of :func:`make_qp`."""
+
+    kind = "tiny"
+
+    def __init__(self, m: int):
+        if m <= 0:
+            raise QPError(f"m must be positive, got {m}", STATUS_ERR_ARG)
+        self.m = m
+
+    def solve(self, a, c, q, p, lb, ub, unom=None) -> QPSolution:
+        if np.shape(a) != (self.m,):
+            raise QPError(f"a has shape {np.shape(a)}, expected ({self.m},)", STATUS_ERR_ARG)
+        return solve_tiny(a, c, q, p, lb, ub, unom)
+
+
+# ----------------------------------------------------------------------------
+# OSQP reference.
+
+
+class OsqpQP:
+    """The same QP through OSQP (1.x API), set up once and updated per solve.
+
+    Variables ``z = (u, eps)``; ``P = diag(q, p)``, linear term ``(-q*unom, 0)``;
+    constraint rows: ``[a, 1] z >= c``, ``u`` box, ``eps >= 0``. The sparsity
+    pattern of ``A`` is fixed (entries ``a_i`` are stored even when 0), so every
+    solve after the first is an ``update`` (warm-started). Any OSQP status
+    other than "solved" raises :class:`QPError`.
+    """
+
+    kind = "osqp"
+
+    def __init__(self, m: int, *, eps_abs: float = 1e-12, eps_rel: float = 1e-12,
+                 max_iter: int = 200_000, polishing: bool = True,
+                 warm_starting: bool = True, **settings):
+        if m <= 0:
+            raise QPError(f"m must be positive, got {m}", STATUS_ERR_ARG)
+        self.m = m
+        self.settings = dict(eps_abs=eps_abs, eps_rel=eps_rel, max_iter=max_iter,
+                             polishing=polishing, warm_starting=warm_starting,
+                             verbose=False, **settings)
+        self._solver = None
+        # CSC pattern of A (m+2 rows, m+1 cols): column j < m holds rows 0, j+1;
+        # column m holds rows 0, m+1.
+        self._a_indices = np.array([r for j in range(m) for r in (0, j + 1)] + [0, m + 1],
+                                   dtype=np.int64)
+        self._a_indptr = np.arange(0, 2 * (m + 1) + 1, 2, dtype=np.int64)
+        self._p_pattern = (np.arange(m + 1, dtype=np.int64), np.arange(m + 2, dtype=np.int64))
+
+    def _data(self, a, c, q, p, lb, ub, un):
+        m = self.m
+        px = np.array(q + [p])
+        lin = np.array([-q[i] * un[i] for i in range(m)] + [0.0])
+        ax = np.ones(2 * (m + 1))
+        ax[0:2 * m:2] = a
+        lo = np.array([c] + lb + [0.0])
+        up = np.array([_INF] + ub + [_INF])
+        return px, lin, ax, lo, up
+
+    def solve(self, a, c, q, p, lb, ub, unom=None) -> QPSolution:
+        import osqp
+        import scipy.sparse as sp
+
+        m, a, c, q, p, lb, ub, un = _prepare(a, c, q, p, lb, ub, unom)
+        if m != self.m:
+            raise QPError(f"a has {m} entries, expected {self.m}", STATUS_ERR_ARG)
+        px, lin, ax, lo, up = self._data(a, c, q, p, lb, ub, un)
+        if self._solver is None:
+            P = sp.csc_matrix((px, *self._p_pattern), shape=(m + 1, m + 1))
+            A = sp.csc_matrix((ax, self._a_indices, self._a_indptr), shape=(m + 2, m + 1))
+            self._solver = osqp.OSQP()
+            self._solver.setup(P, lin, A, lo, up, **self.settings)
+        else:
+            self._solver.update(q=lin, l=lo, u=up, Px=px, Ax=ax)
+        res = self._solver.solve(raise_error=False)
+        if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
+            raise QPError(f"OSQP did not solve the QP: status {res.info.status!r} "
+                          f"after {res.info.iter} iterations")
+        x = np.asarray(res.x, dtype=float)
+        return _solution(x[:m].tolist(), float(x[m]), float(-res.y[0]), STATUS_OK)
+
+
+def make_qp(kind: str, m: int):
+    """QP back end for ``m`` inputs: ``"tiny"`` (exact, as in the C) or
+    ``"osqp"`` (reference). Both have ``solve(a, c, q, p, lb, ub, unom=None)``."""
+    backends = {"tiny": TinyQP, "osqp": OsqpQP}
+    if kind not in backends:
+        raise ValueError(f"unknown QP back end {kind!r}; expected one of {sorted(backends)}")
+    return backends[kind](m)
+
+
+# ----------------------------------------------------------------------------
+# Checks.
+
+
+def objective(u, eps, q, p, unom=None) -> float:
+    """1/2 sum q_i (u_i - unom_i)^2 + 1/2 p eps^2."""
+    u = np.asarray(u, dtype=float)
+    d = u - (0.0 if unom is None else np.asarray(unom, dtype=float))
+    return float(0.5 * np.sum(np.asarray(q, dtype=float) * d * d) + 0.5 * p * eps * eps)
+
+
+def kkt_residual(sol: QPSolution, a, c, q, p, lb, ub, unom=None) -> float:
+    """Relative KKT residual of ``sol`` (0 for the exact solution).
+
+    Maximum of natural residuals, each divided by the magnitude of the terms
+    it is computed from:
+
+    * stationarity with box complementarity: ``u - clip(unom + lam a/q, lb, ub)``
+      and ``eps - max(lam, 0)/p``;
+    * the constraint ``g = a.u + eps - c``: ``min(lam * slope, g)``, zero iff
+      ``lam >= 0``, ``g >= 0`` and ``lam g = 0`` (``slope = sum a^2/q + 1/p``
+      converts ``lam`` into units of ``c``);
+    * primal feasibility of the box and of ``eps >= 0``.
+    """
+    tiny = 1e-300
+    a = np.asarray(a, dtype=float)
+    m = a.shape[0]
+    q = np.broadcast_to(np.asarray(q, dtype=float), (m,))
+    lb = np.broadcast_to(np.asarray(lb, dtype=float), (m,))
+    ub = np.broadcast_to(np.asarray(ub, dtype=float), (m,))
+    un = np.zeros(m) if unom is None else np.broadcast_to(np.asarray(unom, dtype=float), (m,))
+    u, eps, lam = np.asarray(sol.u, dtype=float), float(sol.eps), float(sol.lam)
+
+    step = lam * a / q
+    stat_u = np.abs(u - np.clip(un + step, lb, ub))
+    scale_u = np.maximum.reduce([np.abs(u), np.abs(un), np.abs(step), np.full(m, tiny)])
+    eps_ref = max(lam, 0.0) / p
+    stat_eps = abs(eps - eps_ref) / max(abs(eps), abs(eps_ref), tiny)
+
+    g = float(a @ u) + eps - c
+    lam_c = lam * (float(np.sum(a * a / q)) + 1.0 / p)
+    scale_c = max(abs(c), float(np.sum(np.abs(a * u))), abs(eps), abs(lam_c), tiny)
+    comp = abs(min(lam_c, g)) / scale_c
+
+    box = np.maximum(np.maximum(lb - u, u - ub), 0.0) / scale_u
+    return float(max(np.max(stat_u / scale_u), stat_eps, comp, np.max(box),
+                     max(-eps, 0.0) / max(abs(eps_ref), abs(eps), tiny)))
