@@ -1,0 +1,344 @@
+r"""Barrier synthesis: each agent's task becomes a TFCBF ``H^k(xbar_k, t)`` (Steps A, B, C).
+
+Step A (theory.md §1; Lindemann & Dimarogonas, Steps A-C).  Every term ``j`` of the lowered
+task (:mod:`tfcbf_gen.lowering`) gets the barrier
+
+    b_j(xbar, t) = h_j(xbar) - gamma_j(t),
+
+with ``h_j`` the (concave) predicate function and ``gamma_j`` increasing to ``gamma_inf^j``:
+
+    exponential:  gamma(t) = (gamma_0 - gamma_inf) e^{-l t} + gamma_inf
+    linear:       gamma(t) = gamma_inf + (gamma_0 - gamma_inf) max(0, 1 - t / t*)
+
+Parameters, theory.md §1.4-§1.5 (``r_j = sup_xbar h_j`` over the analysis domain):
+
+    gamma_inf = gamma_inf_fraction * r_j                    (< r_j: C(t) stays non-empty)
+    gamma_0   = gamma0_fraction * r_j                       (init = "fixed_time": no x0)
+              = min(h_j(xbar0) - ln(p)/eta - margin, gamma_inf)   (init = "lindemann")
+    l         = decay_factor * (1/t*) ln((gamma_inf - gamma_0) / (gamma_inf - r_des))
+                if gamma_0 < r_des   (the smallest decay with gamma(t*) >= r_des), else 1/t*.
+
+A term whose deadline is ``t* = 0`` (``G[0,b]``, the left part of an until) gets the constant
+``gamma = gamma_inf``: it can be met from x0 only if x0 already satisfies it.
+
+Step B (the paper's eq. (barrier); theory.md §3.1): the smooth minimum over the active terms,
+evaluated in the shifted, overflow-free form with the *active mask* ``mask_j in {0, 1}``:
+
+    bt_j = b_j + (1 - mask_j) BIG,      m = min_j bt_j,
+    H    = m - (1/eta) ln sum_j exp(-eta (bt_j - m))
+         = -(1/eta) ln sum_{j active} exp(-eta b_j),
+
+so ``min_j b_j - ln(p)/eta <= H <= min_j b_j`` over the active terms.
+
+Step C (the paper's switching rule, Section II-C): term ``j`` is active on ``[0, s_j]``
+(``s_j = b_j`` of its interval, or ``t*`` for eventually with ``deactivate_eventually =
+"tstar"``).  The mask is a runtime input computed from ``t`` and the sorted switching table,
+so one CasADi function serves every mode; removing a term can only raise ``H``.
+
+The generated function of agent ``k`` is ``(xbar_k, t, mask) -> (H, dH/dx_k, dH/dxbar_k,
+dH/dt)``, where ``dH/dt`` is the partial derivative (``-sum_j w_j gamma_j'(t)``, ``w`` the
+softmax weights).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .errors import SpecError
+from .expr import CasadiBackend, evaluate
+from .lowering import Term, lower, switching_instants
+from .printer import to_text
+from .spec import Agent, Spec, predicate_function
+from .syntax import AgentRef, BinOp, Call, Name, Num, Predicate
+
+BIG = 1e20  # offset that removes a masked term from the smooth minimum
+
+
+@dataclass(frozen=True)
+class TermDesign:
+    """One Step-A term with its chosen gamma parameters (all inspectable)."""
+
+    term: Term
+    h_text: str  # the predicate function h_j as built (after predicate_form)
+    r: float  # sup h_j over the domain
+    gamma_0: float
+    gamma_inf: float
+    decay: float  # l (exponential); 0 for linear
+    family: str
+
+    @property
+    def tstar(self) -> float:
+        return self.term.tstar
+
+    def gamma(self, t):
+        """gamma_j(t) for a float or CasADi symbol."""
+        g0, gi, ts = self.gamma_0, self.gamma_inf, self.term.tstar
+        if g0 == gi:
+            return gi + 0 * t
+        if self.family == "exponential":
+            return (g0 - gi) * _exp(-self.decay * t) + gi
+        return gi + (g0 - gi) * _fmax(0.0, 1.0 - t / ts)
+
+
+def _exp(x):
+    return ca.exp(x) if isinstance(x, (ca.SX, ca.MX)) else math.exp(x)
+
+
+def _fmax(a, b):
+    return ca.fmax(a, b) if isinstance(b, (ca.SX, ca.MX)) else max(a, b)
+
+
+@dataclass(frozen=True)
+class AgentBarrier:
+    """The TFCBF of one agent: its terms, switching table and CasADi functions."""
+
+    agent: Agent
+    neighbours: tuple[str, ...]
+    offsets: tuple[int, ...]  # start of each neighbour's block in xbar
+    own: slice  # the agent's own block in xbar
+    nbar: int
+    eta: float
+    terms: tuple[TermDesign, ...]
+    switching: tuple[float, ...]
+    function: ca.Function  # (xbar, t, mask) -> (H, dHdx_k, dHdxbar, dHdt)
+    h_function: ca.Function  # xbar -> (h_1 .. h_p)
+    warnings: tuple[str, ...]
+
+    @property
+    def p(self) -> int:
+        return len(self.terms)
+
+    def mask(self, t: float) -> np.ndarray:
+        """Step C: 1 for the terms active at ``t`` (t <= s_j), else 0."""
+        return np.array([1.0 if t <= d.term.deactivation else 0.0 for d in self.terms])
+
+    def xbar(self, states: dict[str, np.ndarray]) -> np.ndarray:
+        return np.concatenate([states[n] for n in self.neighbours])
+
+    def evaluate(self, xbar, t: float):
+        """``(H, dH/dx_k, dH/dxbar, dH/dt)`` as numpy values."""
+        H, dk, dbar, dt = self.function(xbar, t, self.mask(t))
+        return (float(H), np.asarray(dk, dtype=float).ravel(),
+                np.asarray(dbar, dtype=float).ravel(), float(dt))
+
+
+@dataclass(frozen=True)
+class Design:
+    spec: Spec
+    agents: tuple[AgentBarrier, ...]
+
+    def agent(self, name: str) -> AgentBarrier:
+        return next(b for b in self.agents if b.agent.name == name)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        return tuple(w for b in self.agents for w in b.warnings)
+
+
+# ------------------------------------------------------------------------------- building
+
+
+def _symbols(spec: Spec, names: tuple[str, ...]):
+    """A stacked SX state for ``names`` and a lookup for agent references into it."""
+    blocks, offsets, off = {}, [], 0
+    xs = ca.SX.sym("xbar", sum(spec.agent(n).model.n for n in names))
+    for n in names:
+        model = spec.agent(n).model
+        offsets.append(off)
+        blocks[n] = (off, model)
+        off += model.n
+    consts = {k: ca.SX(np.asarray(v, dtype=float)) for k, v in spec.constants}
+
+    def lookup(node):
+        if isinstance(node, Name):
+            return consts[node.name]
+        start, model = blocks[node.agent]
+        idx = model.output_indices(node.output)
+        return xs[start + idx[0]] if len(idx) == 1 else ca.vertcat(*[xs[start + i] for i in idx])
+
+    return xs, tuple(offsets), lookup
+
+
+def _squared_form(pred: Predicate):
+    """``norm(e) <= c`` (or ``c >= norm(e)``) as ``c^2 - sumsq(e)``; None if not that shape."""
+    lhs, rhs = (pred.lhs, pred.rhs) if pred.op == "<=" else (pred.rhs, pred.lhs)
+    if isinstance(lhs, Call) and lhs.func == "norm" and not _has_agent(rhs):
+        return BinOp("-", BinOp("^", rhs, Num(2.0)), Call("sumsq", lhs.args))
+    return None
+
+
+def _has_agent(node) -> bool:
+    if isinstance(node, AgentRef):
+        return True
+    return any(_has_agent(c) for c in _expr_children(node))
+
+
+def _expr_children(node):
+    for name in ("left", "right", "operand", "base"):
+        if hasattr(node, name):
+            yield getattr(node, name)
+    yield from getattr(node, "args", ())
+    yield from getattr(node, "items", ())
+
+
+def predicate_expr(pred: Predicate, form: str):
+    """The predicate function h as used by the barrier (theory.md §1.1)."""
+    if form == "squared":
+        sq = _squared_form(pred)
+        if sq is not None:
+            return sq
+    return predicate_function(pred)
+
+
+def _sup(h: ca.SX, xs: ca.SX, lower: np.ndarray, upper: np.ndarray, where: str, what: str):
+    """max h over the box [lower, upper] (a concave maximisation) by IPOPT."""
+    solver = ca.nlpsol("sup", "ipopt", {"x": xs, "f": -h},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                        "ipopt.tol": 1e-12, "ipopt.max_iter": 500})
+    finite = np.isfinite(lower) & np.isfinite(upper)
+    x0 = np.zeros(len(lower))
+    x0[finite] = 0.5 * (lower[finite] + upper[finite])
+    res = solver(x0=x0, lbx=lower, ubx=upper)
+    value = -float(res["f"])
+    if not solver.stats()["success"] or not math.isfinite(value) or value > 1e9:
+        raise SpecError(where, f"cannot bound sup {what} over the analysis domain (is it "
+                               "unbounded? positions are limited by [analysis].domain, other "
+                               "states are free)")
+    return value, np.asarray(res["x"], dtype=float).ravel()
+
+
+def _domain_box(spec: Spec, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = [], []
+    for n in names:
+        model = spec.agent(n).model
+        l, h = np.full(model.n, -np.inf), np.full(model.n, np.inf)
+        if "p" in dict(model.outputs):
+            idx = list(model.output_indices("p"))
+            l[idx], h[idx] = spec.analysis.domain_lower, spec.analysis.domain_upper
+        lo.append(l)
+        hi.append(h)
+    return np.concatenate(lo), np.concatenate(hi)
+
+
+def _gamma_parameters(term: Term, r: float, h0: float, p: int, agent: Agent, where: str):
+    """(gamma_0, gamma_inf, l) of one term: the rules of theory.md §1.4-§1.5."""
+    opts, eta = agent.barrier, agent.tuning.eta
+    gi = opts.gamma_inf_fraction * r
+    if gi <= opts.r_des:
+        raise SpecError(where, f"gamma_inf = {gi:.6g} for '{to_text(term.predicate)}' is not "
+                               f"above the robustness target r_des = {opts.r_des:g} "
+                               f"(sup h = {r:.6g}); raise gamma_inf_fraction or lower r_des")
+    if term.tstar <= 0:
+        return gi, gi, 0.0  # must hold from t = 0: constant gamma
+    if opts.init == "fixed_time":
+        g0 = opts.gamma0_fraction * r
+    else:
+        g0 = min(h0 - math.log(p) / eta - opts.lindemann_margin, gi)
+    if g0 >= gi:
+        return gi, gi, 0.0
+    if opts.gamma == "linear":
+        return g0, gi, 0.0
+    if g0 < opts.r_des:
+        l_min = math.log((gi - g0) / (gi - opts.r_des)) / term.tstar
+        return g0, gi, opts.decay_factor * l_min
+    return g0, gi, 1.0 / term.tstar
+
+
+def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | None = None
+                ) -> AgentBarrier:
+    names = agent.neighbours
+    xs, offsets, lookup = _symbols(spec, names)
+    own_off = offsets[names.index(agent.name)]
+    own = slice(own_off, own_off + agent.model.n)
+    where = f"agents[{agent.index}].task"
+    terms = lower(agent)
+    if tstar_override:
+        terms = tuple(_with_tstar(t, tstar_override.get(i), agent) for i, t in enumerate(terms))
+    backend = CasadiBackend(agent.barrier.smoothing)
+    exprs = [predicate_expr(t.predicate, agent.barrier.predicate_form) for t in terms]
+    hs = [evaluate(e, backend, lookup) for e in exprs]
+    h_fn = ca.Function("h", [xs], [ca.vertcat(*hs)])
+    lo, hi = _domain_box(spec, names)
+    x0bar = np.concatenate([np.asarray(spec.agent(n).x0) for n in names])
+    h0 = np.asarray(h_fn(x0bar), dtype=float).ravel()
+    p = len(terms)
+    designs, warnings = [], []
+    for j, (term, e, h) in enumerate(zip(terms, exprs, hs)):
+        r, _ = _sup(h, xs, lo, hi, where, f"h = {to_text(e)}")
+        g0, gi, l = _gamma_parameters(term, r, float(h0[j]), p, agent, where)
+        designs.append(TermDesign(term, to_text(e), r, g0, gi, l, agent.barrier.gamma))
+        if term.tstar <= 0 and h0[j] < gi:
+            warnings.append(f"{agent.name}: '{term.text}' must hold from t = 0 but x0 violates "
+                            f"its margin (h(x0) = {h0[j]:.4g} < gamma_inf = {gi:.4g}); only "
+                            "least violation is guaranteed for it (theory.md §1.5)")
+        if term.role.startswith("U"):
+            warnings.append(f"{agent.name}: the until of operator {term.operator + 1} is "
+                            "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
+    t, mask = ca.SX.sym("t"), ca.SX.sym("mask", p)
+    bt = [h - d.gamma(t) + (1 - mask[j]) * BIG for j, (h, d) in enumerate(zip(hs, designs))]
+    btv = ca.vertcat(*bt)
+    m = ca.mmin(btv)
+    eta = agent.tuning.eta
+    H = m - ca.log(ca.sum1(ca.exp(-eta * (btv - m)))) / eta
+    grad = ca.gradient(H, xs)
+    fn = ca.Function(f"{spec.name}_{agent.name}_barrier", [xs, t, mask],
+                     [H, grad[own], grad, ca.jacobian(H, t)],
+                     ["xbar", "t", "mask"], ["H", "dH_dx", "dH_dxbar", "dH_dt"])
+    switching = switching_instants(terms)
+    return AgentBarrier(agent, names, offsets, own, int(xs.numel()), eta, tuple(designs),
+                        switching, fn, h_fn, tuple(dict.fromkeys(warnings)))
+
+
+def _with_tstar(term: Term, tstar: float | None, agent: Agent) -> Term:
+    if tstar is None or tstar == term.tstar:
+        return term
+    off = term.deactivation
+    if term.kind == "eventually" and (agent.barrier.deactivate_eventually == "tstar"
+                                      or term.role == "U:right"):
+        off = tstar
+    return Term(term.operator, term.role, term.predicate, term.kind, term.a, term.b, tstar, off)
+
+
+def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
+    """Eventually terms that two agents share get one common t* (theory.md §7.2).
+
+    Two terms are "the same" when their predicate functions agree on random states of the
+    whole team (||p1 + g1 - p2|| and ||p2 - g1 - p1|| are).  The common t* is the
+    ``eventually_time`` rule applied to the intersection of their intervals."""
+    from .lowering import eventually_time
+    names = tuple(a.name for a in spec.agents)
+    xs, _, lookup = _symbols(spec, names)
+    rng = np.random.default_rng(1)
+    samples = rng.uniform(-5, 5, size=(8, int(xs.numel())))
+    found: list[tuple[np.ndarray, Agent, int, Term]] = []
+    for agent in spec.agents:
+        for i, term in enumerate(lower(agent)):
+            if term.kind != "eventually":
+                continue
+            h = evaluate(predicate_function(term.predicate), CasadiBackend(), lookup)
+            fn = ca.Function("h", [xs], [h])
+            found.append((np.array([float(fn(s)) for s in samples]), agent, i, term))
+    override: dict[str, dict[int, float]] = {}
+    for u in range(len(found)):
+        for v in range(u + 1, len(found)):
+            (su, au, iu, tu), (sv, av, iv, tv) = found[u], found[v]
+            if au is av or not np.allclose(su, sv, rtol=1e-12, atol=1e-12) or tu.tstar == tv.tstar:
+                continue
+            a, b = max(tu.a, tv.a), min(tu.b, tv.b)
+            if a > b:
+                continue  # disjoint intervals: no common t* exists; each keeps its own
+            ts = eventually_time(a, b, au.barrier.eventually_time
+                                 if isinstance(au.barrier.eventually_time, str) else "mid")
+            override.setdefault(au.name, {})[iu] = ts
+            override.setdefault(av.name, {})[iv] = ts
+    return override
+
+
+def build(spec: Spec) -> Design:
+    """Step A-C for every agent of ``spec``."""
+    shared = _shared_eventually(spec)
+    return Design(spec, tuple(build_agent(spec, a, shared.get(a.name)) for a in spec.agents))

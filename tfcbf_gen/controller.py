@@ -1,0 +1,92 @@
+r"""The per-agent controller step: barrier values -> QP data -> exact QP (the paper's QP).
+
+For agent ``k`` at time ``t`` (the paper's "QP based formulation", constraint (CLF)):
+
+    a   = dH/dx_k g_k(x_k)                                 (1 x m)
+    c   = delta_k - rho_k(H) - dH/dt - dH/dx_k f_k(x_k)
+    rho_k(r) = alpha sgn(r) |r|^{1 + 1/mu} + beta sgn(r) |r|^{1 - 1/mu}     (eq. (rho))
+
+and ``u_k, eps_k`` solve ``min 1/2 sum q_i u_i^2 + 1/2 p eps^2`` subject to
+``a u + eps >= c``, ``eps >= 0`` and the input box (:mod:`tfcbf_gen.qp`).
+
+The arithmetic here is written with Python floats in the order of the C step function
+(``runtime/tfcbf_step.c``) so that the Python and C closed loops agree to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .barrier import AgentBarrier
+from .qp import make_qp
+
+STATUS_OK = 0
+STATUS_INACTIVE = 1  # no active term: the task is discharged, u = 0
+
+
+def rho(r: float, alpha: float, beta: float, g1: float, g2: float) -> float:
+    """The fixed-time term of eq. (rho), with sgn(0) = 0."""
+    if r > 0.0:
+        return alpha * math.pow(r, g1) + beta * math.pow(r, g2)
+    if r < 0.0:
+        s = -r
+        return -(alpha * math.pow(s, g1) + beta * math.pow(s, g2))
+    return 0.0
+
+
+@dataclass(frozen=True)
+class StepResult:
+    u: np.ndarray
+    eps: float
+    H: float
+    dH_dxbar: np.ndarray
+    status: int
+
+
+class Controller:
+    """Agent ``k``'s controller with its resolved ``delta``."""
+
+    def __init__(self, barrier: AgentBarrier, delta: float, qp: str = "tiny"):
+        agent = barrier.agent
+        self.barrier = barrier
+        self.delta = float(delta)
+        t = agent.tuning
+        self.alpha, self.beta = t.alpha, t.beta
+        self.g1, self.g2 = 1.0 + 1.0 / t.mu, 1.0 - 1.0 / t.mu
+        self.p = t.slack_weight
+        self.q = list(agent.input_weight)
+        self.lb, self.ub = list(agent.u_min), list(agent.u_max)
+        self.n, self.m = agent.model.n, agent.model.m
+        x = ca.SX.sym("x", self.n)
+        f, g = agent.model.dynamics(x)
+        self.dynamics = ca.Function("dyn", [x], [f, g])
+        self.qp = make_qp(qp, self.m)
+
+    def step(self, xbar: np.ndarray, t: float) -> StepResult:
+        b = self.barrier
+        mask = b.mask(t)
+        if not mask.any():
+            return StepResult(np.zeros(self.m), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
+        H_, dk_, dbar_, dt_ = b.function(xbar, t, mask)
+        H, dHdt = float(H_), float(dt_)
+        dk = np.asarray(dk_, dtype=float).ravel().tolist()
+        f_, g_ = self.dynamics(xbar[b.own])
+        f = np.asarray(f_, dtype=float).ravel().tolist()
+        g = np.asarray(g_, dtype=float)  # n x m
+        a = []
+        for i in range(self.m):
+            s = 0.0
+            for r in range(self.n):
+                s += dk[r] * float(g[r, i])
+            a.append(s)
+        lf = 0.0
+        for r in range(self.n):
+            lf += dk[r] * f[r]
+        c = self.delta - rho(H, self.alpha, self.beta, self.g1, self.g2) - dHdt - lf
+        sol = self.qp.solve(a, c, self.q, self.p, self.lb, self.ub)
+        return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), H,
+                          np.asarray(dbar_, dtype=float).ravel(), STATUS_OK)

@@ -1,0 +1,168 @@
+r"""Closed-loop simulation (the Python harness): sampled controllers, ZOH, RK4 or Euler plant.
+
+At ``t_i = i dt`` every agent ``k`` reads the states of ``V_k``, solves its QP and holds
+``u_k`` over ``[t_i, t_i + dt)``.  The plant of the paper's eq. (1),
+
+    xdot_k = f_k(x_k) + g_k(x_k) u_k + c_k(x),
+
+is integrated over the period with one classical RK4 step (or one Euler step).  ``c_k`` is
+the plant-only coupling of ``[coupling]`` (theory.md §7.3), unknown to the controllers:
+
+    repulsion:  c_k(x) = sum_{j != k} gain (p_k - p_j) exp(-|p_k - p_j|^2 / sigma^2)
+                on the position components, 0 elsewhere.
+
+The C harness (``harness/tfcbf_harness.c``) implements the same scheme with the same
+operation order; :mod:`tfcbf_gen.compare` checks that the two agree.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .barrier import Design
+from .controller import Controller
+from .spec import Spec
+
+
+def plant_function(spec: Spec) -> ca.Function:
+    """``(x, u) -> xdot`` of the whole team, coupling included (stacked in spec order)."""
+    xs = [ca.SX.sym(f"x_{a.name}", a.model.n) for a in spec.agents]
+    us = [ca.SX.sym(f"u_{a.name}", a.model.m) for a in spec.agents]
+    rates = []
+    for a, x, u in zip(spec.agents, xs, us):
+        f, g = a.model.dynamics(x)
+        rates.append(f + ca.mtimes(g, u))
+    if spec.coupling.model == "repulsion":
+        c = spec.coupling
+        pos = [ca.vertcat(*[x[i] for i in a.model.output_indices("p")])
+               for a, x in zip(spec.agents, xs)]
+        for k, a in enumerate(spec.agents):
+            push = ca.SX.zeros(pos[k].shape[0], 1)
+            for j in range(len(spec.agents)):
+                if j != k:
+                    d = pos[k] - pos[j]
+                    push += c.gain * d * ca.exp(-ca.sumsqr(d) / (c.sigma * c.sigma))
+            idx = a.model.output_indices("p")
+            extra = ca.SX.zeros(a.model.n, 1)
+            for r, i in enumerate(idx):
+                extra[i] = push[r]
+            rates[k] = rates[k] + extra
+    return ca.Function(f"{spec.name}_plant", [ca.vertcat(*xs), ca.vertcat(*us)],
+                       [ca.vertcat(*rates)], ["x", "u"], ["xdot"])
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One row per controller sample: ``t``, then per agent ``x``, ``u``, ``H``, ``eps``."""
+
+    spec: Spec
+    t: np.ndarray  # (N,)
+    x: dict[str, np.ndarray]  # agent -> (N, n)
+    u: dict[str, np.ndarray]  # agent -> (N, m)
+    H: dict[str, np.ndarray]  # agent -> (N,)
+    eps: dict[str, np.ndarray]
+    grad_norm: dict[str, np.ndarray]  # |dH/dxbar| (full) per sample, for delta estimates
+    grad_norm_neighbours: dict[str, np.ndarray]  # |dH/dx_j|, j != k
+    seconds: float = 0.0  # wall time of the run
+
+    def columns(self) -> list[str]:
+        cols = ["t"]
+        for a in self.spec.agents:
+            cols += [f"{a.name}.x{i}" for i in range(a.model.n)]
+            cols += [f"{a.name}.u{i}" for i in range(a.model.m)]
+            cols += [f"{a.name}.H", f"{a.name}.eps"]
+        return cols
+
+    def matrix(self) -> np.ndarray:
+        parts = [self.t[:, None]]
+        for a in self.spec.agents:
+            n = a.name
+            parts += [self.x[n], self.u[n], self.H[n][:, None], self.eps[n][:, None]]
+        return np.hstack(parts)
+
+
+class _Progress:
+    """A one-line progress bar on a terminal (stderr); silent otherwise."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled, self.last = total, enabled and sys.stderr.isatty(), -1
+
+    def update(self, i: int) -> None:
+        if not self.enabled:
+            return
+        pct = 100 * i // self.total
+        if pct != self.last:
+            self.last = pct
+            bar = "#" * (pct // 4)
+            sys.stderr.write(f"\rsimulating [{bar:<25}] {pct:3d}%")
+            sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\r" + " " * 45 + "\r")
+
+
+def rk4(F, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    h2 = dt / 2.0
+    k1 = np.asarray(F(x, u), dtype=float).ravel()
+    k2 = np.asarray(F(x + h2 * k1, u), dtype=float).ravel()
+    k3 = np.asarray(F(x + h2 * k2, u), dtype=float).ravel()
+    k4 = np.asarray(F(x + dt * k3, u), dtype=float).ravel()
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def euler(F, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    return x + dt * np.asarray(F(x, u), dtype=float).ravel()
+
+
+def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
+             progress: bool = False) -> Trajectory:
+    """Run the closed loop of ``design`` over the horizon with the given ``delta_k``."""
+    spec = design.spec
+    ctrls = [Controller(b, deltas[b.agent.name], qp) for b in design.agents]
+    F = plant_function(spec)
+    step = rk4 if spec.integrator == "rk4" else euler
+    sizes = [a.model.n for a in spec.agents]
+    starts = np.cumsum([0] + sizes)
+    slots = {a.name: slice(starts[i], starts[i + 1]) for i, a in enumerate(spec.agents)}
+    picks = [np.concatenate([np.arange(slots[n].start, slots[n].stop) for n in b.neighbours])
+             for b in design.agents]
+    nsteps = spec.steps
+    N = nsteps + 1
+    x = np.concatenate([np.asarray(a.x0, dtype=float) for a in spec.agents])
+    X = np.empty((N, x.size))
+    U = {a.name: np.empty((N, a.model.m)) for a in spec.agents}
+    H = {a.name: np.empty(N) for a in spec.agents}
+    E = {a.name: np.empty(N) for a in spec.agents}
+    G = {a.name: np.empty(N) for a in spec.agents}
+    GN = {a.name: np.empty(N) for a in spec.agents}
+    bar = _Progress(nsteps, progress)
+    t0 = time.perf_counter()
+    ts = np.arange(N) * spec.dt
+    for i in range(N):
+        t = i * spec.dt
+        X[i] = x
+        us = []
+        for ctrl, pick, b in zip(ctrls, picks, design.agents):
+            r = ctrl.step(x[pick], t)
+            name = b.agent.name
+            U[name][i], H[name][i], E[name][i] = r.u, r.H, r.eps
+            G[name][i] = math.sqrt(float(np.dot(r.dH_dxbar, r.dH_dxbar)))
+            nb = np.delete(r.dH_dxbar, np.arange(b.own.start, b.own.stop))
+            GN[name][i] = math.sqrt(float(np.dot(nb, nb)))
+            us.append(r.u)
+        if i < nsteps:
+            x = step(F, x, np.concatenate(us), spec.dt)
+            if not np.all(np.isfinite(x)):
+                raise FloatingPointError(f"the state became non-finite at t = {t + spec.dt:g}")
+        bar.update(i)
+    bar.close()
+    secs = time.perf_counter() - t0
+    return Trajectory(spec, ts, {a.name: X[:, slots[a.name]] for a in spec.agents}, U, H, E,
+                      G, GN, secs)
