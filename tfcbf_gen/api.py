@@ -1,39 +1,338 @@
 """The importable API behind the command line: one function per user task.
 
+    from tfcbf_gen import load_spec, build, simulate, generate, robustness
     spec = load_spec("specs/paper_example.toml")
-    print(check_report(spec))
+    design = build(spec)                      # Steps A-C: H^k and its derivatives
+    traj = simulate(design)                   # Python closed loop (exact QP)
+    folder = generate(design, "generated/x")  # the C controller
+    print(robustness(spec, traj)["r1"].robustness)
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
-from .lowering import lower, switching_instants
+from . import analysis, barrier, codegen
+from .errors import SpecError, TfcbfError
+from .lowering import switching_instants
 from .printer import format_number, to_text
 from .spec import Spec, load_spec
+
+# Python vs C closed-loop tolerances on the states (issue targets): exact QP on both sides,
+# or OSQP on the Python side.
+TOLERANCE = {"tiny": 1e-9, "osqp": 1e-5}
 
 
 def _spec(spec: Spec | str | Path) -> Spec:
     return spec if isinstance(spec, Spec) else load_spec(spec)
 
 
+def build(spec: Spec | str | Path) -> barrier.Design:
+    """Steps A-C for every agent (see :mod:`tfcbf_gen.barrier`)."""
+    return barrier.build(_spec(spec))
+
+
+def _design(x) -> barrier.Design:
+    return x if isinstance(x, barrier.Design) else build(x)
+
+
+def deltas(design: barrier.Design, qp: str = "tiny") -> dict[str, analysis.DeltaEstimate]:
+    """The delta_k each controller uses (the spec's number or [analysis].delta_method)."""
+    return analysis.resolve_deltas(design, qp)
+
+
+def simulate(design, qp: str = "tiny", delta: dict[str, float] | None = None, progress=False):
+    """Python closed loop; ``delta`` defaults to :func:`deltas`."""
+    from .sim import simulate as run
+    design = _design(design)
+    if delta is None:
+        delta = {k: v.value for k, v in deltas(design, qp).items()}
+    return run(design, delta, qp, progress=progress)
+
+
+def generate(design, out: str | Path | None = None,
+             delta: dict[str, analysis.DeltaEstimate] | None = None) -> Path:
+    """Write the C controller folder (default ``generated/<name>``); returns its path."""
+    design = _design(design)
+    out = Path(out) if out is not None else Path("generated") / design.spec.name
+    files = codegen.generate_files(design, delta or deltas(design))
+    codegen.write_folder(files, out)
+    return out
+
+
+def robustness(spec, trajectory):
+    from .robustness import robustness as rob
+    return rob(_spec(spec), trajectory)
+
+
+# ------------------------------------------------------------------------------ reports
+
+
 def check_report(spec: Spec | str | Path) -> str:
-    """What ``tfcbf-gen check`` prints: agents, dimensions, V_k, tasks, switching instants."""
+    """What ``tfcbf-gen check`` prints: agents, dimensions, V_k, tasks, switching instants,
+    and every parameter the barrier construction chose."""
     spec = _spec(spec)
+    design = barrier.build(spec)
     lines = [f"spec {spec.name}: {spec.description}".rstrip(": "),
              f"time: horizon {format_number(spec.horizon)} s, dt {format_number(spec.dt)} s "
              f"({spec.steps} periods), integrator {spec.integrator}",
              f"coupling: {spec.coupling.model}", ""]
-    for agent in spec.agents:
+    for ab in design.agents:
+        agent = ab.agent
         m = agent.model
-        nbar = sum(spec.agent(n).model.n for n in agent.neighbours)
+        t = agent.tuning
         lines.append(f"agent {agent.name}: model {m.kind}, n = {m.n} "
                      f"({', '.join(m.states)}), m = {m.m} ({', '.join(m.inputs)})")
         lines.append(f"  V_{agent.name} = {{{', '.join(agent.neighbours)}}}, "
-                     f"dim xbar = {nbar}")
+                     f"dim xbar = {ab.nbar}")
         lines.append(f"  task: {to_text(agent.task)}")
-        terms = lower(agent)
+        lines.append(f"  tuning: alpha {t.alpha:g}, beta {t.beta:g}, mu {t.mu:g}, eta {t.eta:g}, "
+                     f"C~ {t.c_tilde:g}, delta {'auto' if t.delta is None else t.delta}, "
+                     f"slack weight {t.slack_weight:g}")
+        lines.append(f"  barrier terms ({agent.barrier.gamma} gamma, init "
+                     f"{agent.barrier.init}, predicate form {agent.barrier.predicate_form}):")
+        for j, d in enumerate(ab.terms):
+            lines.append(f"    b{j + 1} = {d.h_text} - gamma{j + 1}(t)   [{d.term.role} of "
+                         f"operator {d.term.operator + 1}]")
+            lines.append(f"         sup h = {d.r:.6g}, gamma_0 = {d.gamma_0:.6g}, gamma_inf = "
+                         f"{d.gamma_inf:.6g}, l = {d.decay:.6g}, t* = {d.tstar:g}, "
+                         f"active for t <= {d.term.deactivation:g}")
         lines.append("  switching instants: "
-                     + ", ".join(format_number(s) for s in switching_instants(terms)))
+                     + ", ".join(format_number(s) for s in switching_instants(
+                         tuple(d.term for d in ab.terms))))
         lines.append("")
+    for w in design.warnings:
+        lines.append(f"warning: {w}")
     return "\n".join(lines).rstrip() + "\n"
+
+
+def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
+    """Everything ``tfcbf-gen bounds`` reports, as a JSON-ready dict."""
+    design = build(spec)
+    chosen = deltas(design, qp)
+    traj_est = None
+    out = {}
+    for ab in design.agents:
+        a = ab.agent
+        est = {"fixed": a.tuning.delta,
+               "analytic": analysis.delta_analytic(design, ab).value,
+               "sampled": analysis.delta_sampled(design, ab).value}
+        if chosen[a.name].method == "trajectory":
+            est["trajectory"] = chosen[a.name].value
+        else:
+            if traj_est is None:
+                traj_est, _, _ = analysis.delta_trajectory(design, qp)
+            est["trajectory"] = traj_est[a.name].value
+        d = chosen[a.name]
+        rho = analysis.rho_condition(design, ab)
+        ne = analysis.nonempty(design, ab)
+        entry = {"delta": d.value, "delta_method": d.method, "delta_note": d.note,
+                 "delta_estimates": est, "delta_gradient": design.spec.analysis.delta_gradient,
+                 "alpha": a.tuning.alpha, "beta": a.tuning.beta, "mu": a.tuning.mu,
+                 "rho_condition": {"passed": rho.passed, "margin": rho.margin, "at": rho.where},
+                 "nonempty": {"passed": ne.passed, "margin": ne.margin, "at": ne.where},
+                 "warnings": [w for w in ab.warnings]}
+        entry.update(analysis.fixed_time_bounds(design, ab, d.value))
+        out[a.name] = entry
+    return {"agents": out}
+
+
+def bounds_report(spec, as_json: bool = False) -> str:
+    data = bounds_data(spec)
+    if as_json:
+        return json.dumps(data, sort_keys=True, indent=2, allow_nan=False, default=str)
+    lines = []
+    for name, e in data["agents"].items():
+        p, x = e["paper"], e["exact"]
+        est = ", ".join(f"{k} {v:.4g}" if v is not None else f"{k} n/a"
+                        for k, v in e["delta_estimates"].items())
+        lines += [f"agent {name}: delta = {e['delta']:.6g} ({e['delta_method']}; {est})",
+                  f"  paper (Prop. 1, eq. (T)): branch {p['branch']}, eps_max = "
+                  f"{p['eps_max']:.6g}, T = {p['T']:.6g} s",
+                  f"  exact: V* = {x['V_star']:.6g}, T to reach {x['target']:.6g} = "
+                  f"{x['T']:.6g} s"]
+        if "paper_corrected" in e:
+            c = e["paper_corrected"]
+            lines.append(f"  paper, first branch corrected (k = {c['k']:g}): T = {c['T']:.6g} s "
+                         f"to reach {c['eps_max']:.6g}")
+        r, n = e["rho_condition"], e["nonempty"]
+        lines.append(f"  rho condition: {'passed' if r['passed'] else 'FAILED'}, margin "
+                     f"chi = {r['margin']:.4g} ({r['at']})")
+        lines.append(f"  non-empty interior: {'passed' if n['passed'] else 'FAILED'}, margin "
+                     f"{n['margin']:.4g} ({n['at']})")
+        lines += [f"  warning: {w}" for w in e["warnings"]]
+    return "\n".join(lines)
+
+
+# -------------------------------------------------------------------------- simulations
+
+
+def _write_trajectory(traj, path: Path) -> None:
+    from .trajio import write_csv
+    write_csv(path, traj.columns(), traj.matrix())
+
+
+def simulate_command(spec_path, backend: str, qp: str, output, plots) -> Path:
+    spec = _spec(spec_path)
+    design = barrier.build(spec)
+    d = deltas(design, qp)
+    out = Path(output) if output else Path("out") / spec.name / "trajectory.csv"
+    if backend == "python":
+        from .sim import simulate as run
+        traj = run(design, {k: v.value for k, v in d.items()}, qp, progress=True)
+        _write_trajectory(traj, out)
+        source = traj
+    else:
+        if qp != "tiny":
+            raise TfcbfError("the C backend always uses the exact QP; drop --qp osqp")
+        source = run_c(design, d, out)
+    if plots:
+        from .plots import plot_all
+        eps = {k: analysis.fixed_time_bounds(design, design.agent(k), v.value)["exact"]["target"]
+               for k, v in d.items()}
+        plot_all(source, spec=spec, design=design, eps_max=eps, out_dir=Path(plots))
+    sys.stderr.write(f"wrote {out}\n")
+    return out
+
+
+def harness_dir() -> Path:
+    here = Path(__file__).resolve().parent.parent / "harness"
+    if not (here / "tfcbf_harness.c").is_file():
+        raise TfcbfError(f"the C harness sources are not at {here}; run from a checkout "
+                         "of the repository (pip install -e .)")
+    return here
+
+
+def build_harness(design: barrier.Design, delta) -> Path:
+    """Generate the controller into a cache folder keyed by its content and build the C
+    harness against it with make; returns the executable (reused when nothing changed)."""
+    files = codegen.generate_files(design, delta)
+    hdir = harness_dir()
+    key = hashlib.sha256()
+    for rel in sorted(files):
+        key.update(rel.encode() + b"\0" + files[rel])
+    key.update((hdir / "tfcbf_harness.c").read_bytes() + (hdir / "Makefile").read_bytes())
+    cache = Path(os.environ.get("TFCBF_CACHE", Path.home() / ".cache" / "tfcbf_gen"))
+    root = cache / f"{design.spec.name}-{key.hexdigest()[:16]}"
+    exe = root / "build" / "harness"
+    if exe.is_file():
+        return exe
+    src = root / design.spec.name
+    codegen.write_folder(files, src)
+    proc = subprocess.run(["make", "-s", "-C", str(hdir), f"GEN={src}", f"NAME={design.spec.name}",
+                           f"BUILD={root / 'build'}"], capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise TfcbfError(f"building the C harness failed:\n{proc.stdout}{proc.stderr}")
+    return exe
+
+
+def run_c(design: barrier.Design, delta, out: Path):
+    """Run the C closed loop; writes the CSV to ``out`` and returns it as a Table."""
+    from .trajio import read_csv
+    exe = build_harness(design, delta)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    proc = subprocess.run([str(exe), str(tmp)], capture_output=True, text=True)
+    if proc.returncode != 0:
+        tmp.unlink(missing_ok=True)
+        raise TfcbfError(f"the C harness failed: {proc.stderr.strip()}")
+    os.replace(tmp, out)
+    return read_csv(out)
+
+
+def compare_data(spec, qp: str = "tiny") -> dict:
+    """Python (``qp``) vs C (exact QP) closed loops with the same delta: max deviations."""
+    import numpy as np
+    import tempfile
+    spec = _spec(spec)
+    design = barrier.build(spec)
+    d = deltas(design, "tiny")
+    from .sim import simulate as run
+    py = run(design, {k: v.value for k, v in d.items()}, qp)
+    with tempfile.TemporaryDirectory() as tmp:
+        c = run_c(design, d, Path(tmp) / "c.csv")
+    err = {"x": 0.0, "u": 0.0, "H": 0.0}
+    for a in spec.agents:
+        n = a.name
+        err["x"] = max(err["x"], float(np.max(np.abs(py.x[n] - c.block(n, "x")))))
+        err["u"] = max(err["u"], float(np.max(np.abs(py.u[n] - c.block(n, "u")))))
+        hp, hc = py.H[n], c.column(f"{n}.H")
+        both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
+        err["H"] = max(err["H"], float(np.max(np.where(both_inf, 0.0, np.abs(hp - hc)))))
+    return {"max_abs_state_error": err["x"], "max_abs_input_error": err["u"],
+            "max_abs_H_error": err["H"], "qp": qp, "samples": int(len(py.t)),
+            "tolerance": TOLERANCE[qp], "passed": err["x"] <= TOLERANCE[qp]}
+
+
+def compare_command(spec_path, as_json: bool, qp: str) -> int:
+    from .cli import CheckFailed
+    data = compare_data(spec_path, qp)
+    if as_json:
+        print(json.dumps(data, sort_keys=True, indent=2))
+    else:
+        print(f"Python ({qp} QP) vs C (exact QP), {data['samples']} samples:\n"
+              f"  max |x_py - x_c| = {data['max_abs_state_error']:.3e}\n"
+              f"  max |u_py - u_c| = {data['max_abs_input_error']:.3e}\n"
+              f"  max |H_py - H_c| = {data['max_abs_H_error']:.3e}\n"
+              f"  tolerance on states: {data['tolerance']:g} -> "
+              f"{'ok' if data['passed'] else 'EXCEEDED'}")
+    if not data["passed"]:
+        raise CheckFailed(f"error: state deviation {data['max_abs_state_error']:.3e} exceeds "
+                          f"{data['tolerance']:g}")
+    return 0
+
+
+def generate_command(spec_path, out, check: bool) -> int:
+    from .cli import CheckFailed
+    spec = _spec(spec_path)
+    design = barrier.build(spec)
+    target = Path(out) if out else Path("generated") / spec.name
+    files = codegen.generate_files(design, deltas(design))
+    if check:
+        diff = codegen.diff_folder(files, target)
+        if diff:
+            sys.stdout.write("\n".join(diff) + "\n")
+            raise CheckFailed(f"error: {target} differs from a fresh generation; run "
+                              f"`tfcbf-gen generate {spec_path} -o {target}` and commit it")
+        sys.stderr.write(f"{target} is up to date\n")
+        return 0
+    codegen.write_folder(files, target)
+    sys.stderr.write(f"wrote {target} ({len(files)} files)\n")
+    return 0
+
+
+def robustness_report(spec_path, trajectory, as_json: bool) -> str:
+    from .robustness import robustness as rob, robustness_json
+    from .trajio import read_csv
+    spec = _spec(spec_path)
+    try:
+        table = read_csv(trajectory)
+    except SpecError as exc:
+        exc.filename = str(trajectory)
+        raise
+    result = rob(spec, table)
+    if as_json:
+        return json.dumps(robustness_json(result), sort_keys=True, indent=2)
+    lines = []
+    for name, r in result.items():
+        lines.append(f"agent {name}: robustness {r.robustness:.6g} "
+                     f"({'satisfied' if r.satisfied else 'violated'})")
+        lines += [f"  {o.robustness:12.6g}  {o.text}" for o in r.operators]
+    return "\n".join(lines)
+
+
+def plot_command(trajectory, spec, out) -> list[Path]:
+    from .plots import plot_all
+    from .trajio import read_csv
+    table = read_csv(trajectory)
+    s = _spec(spec) if spec else None
+    design = barrier.build(s) if s else None
+    paths = plot_all(table, spec=s, design=design, eps_max=None, out_dir=Path(out))
+    for p in paths:
+        sys.stderr.write(f"wrote {p}\n")
+    return paths

@@ -51,6 +51,7 @@ import numpy as np
 from .errors import SpecError
 from .expr import CasadiBackend, evaluate
 from .lowering import Term, lower, switching_instants
+from .optim import maximise
 from .printer import to_text
 from .spec import Agent, Spec, predicate_function
 from .syntax import AgentRef, BinOp, Call, Name, Num, Predicate
@@ -195,20 +196,16 @@ def predicate_expr(pred: Predicate, form: str):
 
 
 def _sup(h: ca.SX, xs: ca.SX, lower: np.ndarray, upper: np.ndarray, where: str, what: str):
-    """max h over the box [lower, upper] (a concave maximisation) by IPOPT."""
-    solver = ca.nlpsol("sup", "ipopt", {"x": xs, "f": -h},
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                        "ipopt.tol": 1e-12, "ipopt.max_iter": 500})
+    """max h over the box [lower, upper] (a concave maximisation)."""
     finite = np.isfinite(lower) & np.isfinite(upper)
     x0 = np.zeros(len(lower))
     x0[finite] = 0.5 * (lower[finite] + upper[finite])
-    res = solver(x0=x0, lbx=lower, ubx=upper)
-    value = -float(res["f"])
-    if not solver.stats()["success"] or not math.isfinite(value) or value > 1e9:
+    value, x, ok = maximise(h, xs, lower, upper, x0)
+    if not ok or not math.isfinite(value) or value > 1e9:
         raise SpecError(where, f"cannot bound sup {what} over the analysis domain (is it "
                                "unbounded? positions are limited by [analysis].domain, other "
                                "states are free)")
-    return value, np.asarray(res["x"], dtype=float).ravel()
+    return value, x
 
 
 def _domain_box(spec: Spec, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
@@ -286,7 +283,7 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
     H = m - ca.log(ca.sum1(ca.exp(-eta * (btv - m)))) / eta
     grad = ca.gradient(H, xs)
     fn = ca.Function(f"{spec.name}_{agent.name}_barrier", [xs, t, mask],
-                     [H, grad[own], grad, ca.jacobian(H, t)],
+                     [ca.densify(v) for v in (H, grad[own], grad, ca.jacobian(H, t))],
                      ["xbar", "t", "mask"], ["H", "dH_dx", "dH_dxbar", "dH_dt"])
     switching = switching_instants(terms)
     return AgentBarrier(agent, names, offsets, own, int(xs.numel()), eta, tuple(designs),

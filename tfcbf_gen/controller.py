@@ -18,10 +18,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from .barrier import AgentBarrier
+from .models import dynamics_function
 from .qp import make_qp
 
 STATUS_OK = 0
@@ -61,9 +61,7 @@ class Controller:
         self.q = list(agent.input_weight)
         self.lb, self.ub = list(agent.u_min), list(agent.u_max)
         self.n, self.m = agent.model.n, agent.model.m
-        x = ca.SX.sym("x", self.n)
-        f, g = agent.model.dynamics(x)
-        self.dynamics = ca.Function("dyn", [x], [f, g])
+        self.dynamics = dynamics_function(agent.model)
         self.qp = make_qp(qp, self.m)
 
     def step(self, xbar: np.ndarray, t: float) -> StepResult:

@@ -152,10 +152,18 @@ def _a_neg(node: Neg, scope: Scope) -> Info:
     return Info(inner.shape, inner.curvature.negate(), inner.agents)
 
 
-def _scaled(info: Info, factor: float) -> Curvature:
-    if factor == 0:
+def _scaled(info: Info, factor) -> Curvature:
+    """Curvature of ``factor * e`` for a constant scalar or vector ``factor``."""
+    f = np.asarray(factor, dtype=float)
+    if np.all(f == 0):
         return Curvature.CONST
-    return info.curvature if factor > 0 else info.curvature.negate()
+    if np.all(f >= 0):
+        return info.curvature
+    if np.all(f <= 0):
+        return info.curvature.negate()
+    # components of both signs: only affine (and constant) expressions stay so
+    return info.curvature if info.curvature in (Curvature.CONST, Curvature.AFFINE) \
+        else Curvature.UNKNOWN
 
 
 def _a_binop(node: BinOp, scope: Scope) -> Info:
@@ -164,8 +172,10 @@ def _a_binop(node: BinOp, scope: Scope) -> Info:
     op = node.op
     if op in "+-":
         if left.shape != right.shape:
-            raise scope.error(node, f"cannot {'add' if op == '+' else 'subtract'} "
-                                    f"{_shape_name(right.shape)} and {_shape_name(left.shape)}")
+            raise scope.error(node, f"cannot add {_shape_name(left.shape)} and "
+                                    f"{_shape_name(right.shape)}" if op == "+" else
+                              f"cannot subtract {_shape_name(right.shape)} from "
+                              f"{_shape_name(left.shape)}")
         rc = right.curvature if op == "+" else right.curvature.negate()
         return Info(left.shape, left.curvature.join(rc), agents)
     if op == "*":
@@ -174,9 +184,9 @@ def _a_binop(node: BinOp, scope: Scope) -> Info:
                                     "inner product of two vectors")
         shape = left.shape or right.shape
         if left.curvature is Curvature.CONST:
-            return Info(shape, _scaled(right, _const_scalar(node.left, scope)), agents)
+            return Info(shape, _scaled(right, _const_value(node.left, scope)), agents)
         if right.curvature is Curvature.CONST:
-            return Info(shape, _scaled(left, _const_scalar(node.right, scope)), agents)
+            return Info(shape, _scaled(left, _const_value(node.right, scope)), agents)
         return Info(shape, Curvature.UNKNOWN, agents)
     if op == "/":
         if right.shape:
@@ -190,9 +200,8 @@ def _a_binop(node: BinOp, scope: Scope) -> Info:
     # power
     if left.shape or right.shape:
         raise scope.error(node, "'^' takes scalars; use sumsq(v) for the squared norm of a vector")
-    if right.curvature is not Curvature.CONST:
-        return Info(0, Curvature.CONST if left.curvature is Curvature.CONST
-                    else Curvature.UNKNOWN, agents)
+    if right.curvature is not Curvature.CONST:  # c^x is not constant (and e^x unknown)
+        return Info(0, Curvature.UNKNOWN, agents)
     exponent = _const_scalar(node.right, scope)
     if left.curvature is Curvature.CONST:
         return Info(0, Curvature.CONST, agents)
@@ -249,9 +258,13 @@ _ANALYSE: dict[type, Callable[[Expr, Scope], Info]] = {
 }
 
 
+def _const_value(node: Expr, scope: Scope) -> np.ndarray:
+    return np.asarray(evaluate(node, NUMPY, lambda n: np.asarray(scope.constants[n.name],
+                                                                 dtype=float)), dtype=float)
+
+
 def _const_scalar(node: Expr, scope: Scope) -> float:
-    value = evaluate(node, NUMPY, lambda n: np.asarray(scope.constants[n.name], dtype=float))
-    return float(value)
+    return float(_const_value(node, scope))
 
 
 # ----------------------------------------------------------------------------- evaluation

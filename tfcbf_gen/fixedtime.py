@@ -193,7 +193,9 @@ def _positive_roots(a1: float, a2: float, a3: float) -> tuple[float, float]:
     return a2 / (a1 * r2), r2
 
 
-def paper_bounds(alpha: float, beta: float, mu: float, delta: float, k: float = 1.1) -> PaperBounds:
+def paper_bounds(
+    alpha: float, beta: float, mu: float, delta: float, k: float = 1.1
+) -> PaperBounds:
     r"""Eq. (T), eq. (D)/(D3) and Proposition 1's ``eps_max``, exactly as printed.
 
     With ``a1 = alpha``, ``a2 = beta``, ``a3 = delta``::
@@ -224,7 +226,8 @@ def paper_bounds(alpha: float, beta: float, mu: float, delta: float, k: float = 
       ``{V <= 1}``, **not** to reach ``D = {V <= eps_max}`` (``eps_max < 1``): with unequal
       gains ``D`` can be reached later than ``T`` or only asymptotically (its boundary is
       ``V*`` when ``a3/(2 sqrt(a1 a2)) = (a2/a1)^(mu/2)``, the AM-GM equality case).
-      ``eps_max >= V*`` always holds (AM-GM).
+      With ``a1 = a2`` no violation was found, but the ratio (true time to ``D``)/``T``
+      tends to 1 as ``a3 -> 0`` (empirical).  ``eps_max >= V*`` always holds (AM-GM).
     * ``a3 <= 0``: valid; exact (the time from ``V = inf`` to ``0``) for ``a3 = 0``.
     """
     alpha, beta, mu, delta = _gains(alpha, beta, mu, delta)
@@ -317,6 +320,11 @@ def _root_s(a1: float, a2: float, mu: float, a3: float) -> float:
 
     # each term alone is <= a3 at the root
     hi = 2.0 * min((a3 / a1) ** (1.0 / (mu + 1.0)), (a3 / a2) ** (1.0 / (mu - 1.0)))
+    if not hi ** mu >= 1e-300 or not math.isfinite(hi ** mu):
+        raise ValueError(
+            f"the ultimate bound V* for a1={a1!r}, a2={a2!r}, mu={mu!r}, a3={a3!r} "
+            "is outside the double-precision range"
+        )
     s = optimize.brentq(F, 0.0, hi, xtol=1e-300, rtol=4.0 * 2.0**-52, maxiter=500)
     lo, up = s * (1.0 - 1e-14), s * (1.0 + 1e-14)  # polish to adjacent doubles
     if F(lo) >= 0.0 or F(up) <= 0.0:
@@ -343,7 +351,7 @@ def ultimate_bound(alpha: float, beta: float, mu: float, a3: float) -> float:
     return _root_s(a1, a2, mu, a3) ** mu
 
 
-def _denominators(a1: float, a2: float, mu: float, a3: float):
+def _denominators(a1: float, a2: float, mu: float, a3: float, s_star: float):
     """``D(s)`` (``V = s^mu``) and ``g(u)`` (``V = u^-mu``), cancellation-free near the root."""
     if a3 <= 0.0:
 
@@ -356,7 +364,6 @@ def _denominators(a1: float, a2: float, mu: float, a3: float):
             return a1 + a2 * u * u - a3 * u ** (mu + 1.0)
 
         return D, g
-    s_star = _root_s(a1, a2, mu, a3)
     u_star = 1.0 / s_star
 
     def D(s: float) -> float:
@@ -366,7 +373,7 @@ def _denominators(a1: float, a2: float, mu: float, a3: float):
     def g(u: float) -> float:
         if u <= 0.0:
             return a1
-        lt = math.log1p((u - u_star) / u_star)
+        lt = math.log1p((u - u_star) / u_star) if u > 0.5 * u_star else math.log(u / u_star)
         return -a1 * math.expm1((mu + 1.0) * lt) - a2 * u * u * math.expm1((mu - 1.0) * lt)
 
     return D, g
@@ -378,24 +385,56 @@ def _quad(func, lo: float, hi: float) -> float:
     with warnings.catch_warnings():
         warnings.simplefilter("error", integrate.IntegrationWarning)
         try:
-            val, _ = integrate.quad(func, lo, hi, epsabs=0.0, epsrel=_QUAD_EPSREL, limit=_QUAD_LIMIT)
+            val, _ = integrate.quad(
+                func, lo, hi, epsabs=0.0, epsrel=_QUAD_EPSREL, limit=_QUAD_LIMIT
+            )
         except integrate.IntegrationWarning:  # pragma: no cover - fall back, looser request
             warnings.simplefilter("ignore", integrate.IntegrationWarning)
             val, _ = integrate.quad(func, lo, hi, epsabs=0.0, epsrel=1e-10, limit=2000)
     return val
 
 
-def _integral(a1: float, a2: float, mu: float, a3: float, lo: float, hi: float) -> float:
-    """``integral_lo^hi dV / f(V)`` for ``V* < lo < hi <= inf`` (``lo >= 0`` if ``a3 <= 0``)."""
-    D, g = _denominators(a1, a2, mu, a3)
+def _breakpoints(lo: float, hi: float, pivot: float, step: float) -> list[float]:
+    """``lo, pivot + step 10^j (j = 1, 2, ...) inside (lo, hi), hi``; negative ``step`` mirrors."""
+    pts, j = [], 1
+    while True:
+        x = pivot + step * 10.0**j
+        if not lo < x < hi:
+            break
+        pts.append(x)
+        j += 1
+    return [lo, *sorted(pts), hi]
+
+
+def _integral(
+    a1: float, a2: float, mu: float, a3: float, s_star: float, lo: float, hi: float
+) -> float:
+    """``integral_lo^hi dV / f(V)`` for ``V* < lo < hi <= inf`` (``lo >= 0`` if ``a3 <= 0``).
+
+    Pieces: ``s = V^(1/mu)`` on ``V <= 1``, ``u = V^(-1/mu)`` on ``V >= 1``; each piece is
+    split geometrically in the distance to the root (log-like near-singularity at the
+    target) or, for ``a3 < 0``, around ``s_c = (|a3|/a2)^(1/(mu-1))`` (where the ``a3`` term
+    takes over near ``V = 0``).
+    """
+    D, g = _denominators(a1, a2, mu, a3, s_star)
     total = 0.0
     if lo < 1.0:  # V in [lo, min(hi, 1)]  <->  s in [lo^(1/mu), min(hi,1)^(1/mu)]
         s_lo, s_hi = lo ** (1.0 / mu), min(hi, 1.0) ** (1.0 / mu)
-        total += _quad(lambda s: mu / D(s), s_lo, s_hi)
+        if a3 > 0.0:
+            pts = _breakpoints(s_lo, s_hi, s_star, s_lo - s_star)
+        elif a3 < 0.0:
+            pts = _breakpoints(s_lo, s_hi, 0.0, 1e-4 * (-a3 / a2) ** (1.0 / (mu - 1.0)))
+        else:
+            pts = [s_lo, s_hi]
+        total += sum(_quad(lambda s: mu / D(s), x0, x1) for x0, x1 in zip(pts, pts[1:]))
     if hi > 1.0:  # V in [max(lo, 1), hi]  <->  u in [hi^(-1/mu), max(lo,1)^(-1/mu)]
         u_lo = 0.0 if math.isinf(hi) else hi ** (-1.0 / mu)
         u_hi = max(lo, 1.0) ** (-1.0 / mu)
-        total += _quad(lambda u: mu / g(u), u_lo, u_hi)
+        pts = [u_lo, u_hi]
+        if a3 > 0.0:
+            u_star = 1.0 / s_star
+            pts = _breakpoints(u_lo, u_hi, u_star, -(u_star - u_hi))
+        total += sum(_quad(lambda u: mu / g(u), x0, x1) for x0, x1 in zip(pts, pts[1:]))
     return total
 
 
@@ -421,11 +460,12 @@ def time_to_reach(
     V_to = _level("V_to", V_to)
     if V_to >= V_from:
         return 0.0
-    if a3 > 0.0 and V_to <= _root_s(a1, a2, mu, a3) ** mu:
+    s_star = _root_s(a1, a2, mu, a3) if a3 > 0.0 else 0.0
+    if a3 > 0.0 and V_to <= s_star**mu:
         return math.inf
     if a3 == 0.0 and V_to == 0.0 and math.isinf(V_from):
         return mu * math.pi / (2.0 * math.sqrt(a1 * a2))
-    return _integral(a1, a2, mu, a3, V_to, V_from)
+    return _integral(a1, a2, mu, a3, s_star, V_to, V_from)
 
 
 def exact_bounds(
@@ -450,7 +490,9 @@ def exact_bounds(
     if target is None:
         factor = _finite("target_factor", target_factor)
         if not factor > 1.0:
-            raise ValueError(f"target_factor must be > 1 (V* itself takes infinite time), got {factor!r}")
+            raise ValueError(
+                f"target_factor must be > 1 (V* itself takes infinite time), got {factor!r}"
+            )
         V_t = factor * V_star
     else:
         V_t = _level("target", target)
@@ -462,12 +504,23 @@ def exact_bounds(
 def design_gains(
     mu: float, a3: float, eps_des: float, T_des: float, target_factor: float = 1.1
 ) -> tuple[float, float]:
-    r"""Smallest ``alpha = beta = s`` with ``target_factor V* <= eps_des`` and ``T <= T_des``.
+    r"""Gains ``alpha = beta = s`` with ``target_factor V*(s) <= eps_des`` and ``T(s) <= T_des``.
 
-    ``V*(s)`` and ``T(s)`` (``exact_bounds(s, s, mu, a3, target_factor)``) both decrease
-    strictly in ``s`` (verified numerically in the tests).  The residual condition has the
-    closed form ``s_eps = a3 / (v^b1 + v^b2)``, ``v = eps_des / target_factor``; the time
-    condition is solved by bisection.  Raises ``ValueError`` if the request is impossible
+    ``T(s) = exact_bounds(s, s, mu, a3, target_factor).T`` (theory.md §5.3).
+
+    * ``V*(s)`` decreases strictly in ``s`` (``f`` grows pointwise), so the residual
+      condition is ``s >= s_eps = a3 / (v^b1 + v^b2)``, ``v = eps_des / target_factor``.
+    * ``T(s)`` decreases strictly in ``s`` when ``a3 <= 0`` (fixed target 0, pointwise
+      larger decay).  For ``a3 > 0`` the target ``target_factor V*(s)`` moves down as ``s``
+      grows and ``T(s)`` is **not** monotone in general: for ``mu`` close to 1 it rises
+      over a band ``a3/s ~ 1`` (``mu = 1.2, a3 = 1``: ``T = 3.304`` s at ``s = 0.77`` but
+      ``3.507`` s at ``s = 1.19``); in the scans it was monotone for ``mu >= 1.7``.
+
+    The search walks up from ``s_eps`` on a geometric grid (ratio ``2^(1/8)``) to the first
+    grid point meeting ``T_des`` and bisects the last step, so the result is the smallest
+    gain meeting both conditions (up to narrow dips between grid points).  Both conditions
+    hold at the returned gain; where ``T`` is not monotone a *larger* gain can miss
+    ``T_des`` slightly.  Raises ``ValueError`` if the request is impossible
     (``eps_des <= 0`` with ``a3 > 0``, or ``T_des <= 0``).
     """
     mu = _gains(1.0, 1.0, mu, a3)[2]
@@ -477,45 +530,47 @@ def design_gains(
     if not factor > 1.0:
         raise ValueError(f"target_factor must be > 1, got {factor!r}")
     if not T_des > 0.0:
-        raise ValueError(f"T_des must be > 0 (no gain reaches the target in zero time), got {T_des!r}")
+        raise ValueError(
+            f"T_des must be > 0 (no gain reaches the target in zero time), got {T_des!r}"
+        )
     if a3 > 0.0 and not eps_des > 0.0:
         raise ValueError(
             f"eps_des must be > 0 when a3 = {a3!r} > 0: the residual V* > 0 for every gain"
         )
     if eps_des < 0.0:
         raise ValueError(f"eps_des must be >= 0, got {eps_des!r}")
-    s_eps = 0.0
-    if a3 > 0.0:
-        v = eps_des / factor
-        s_eps = a3 / (v ** (1.0 + 1.0 / mu) + v ** (1.0 - 1.0 / mu))
-        while factor * ultimate_bound(s_eps, s_eps, mu, a3) > eps_des:  # rounding
-            s_eps = math.nextafter(s_eps, math.inf)
-    return _smallest_gain(lambda s: exact_bounds(s, s, mu, a3, factor).T, T_des, s_eps, mu)
+
+    def time(s: float) -> float:
+        return exact_bounds(s, s, mu, a3, factor).T
+
+    if a3 <= 0.0:  # T monotone; the a3 = 0 answer mu pi / (2 T_des) is an upper bound
+        hi = mu * math.pi / (2.0 * T_des)
+        lo = 0.5 * hi
+        while time(lo) <= T_des:
+            lo, hi = 0.5 * lo, lo
+        return (s := _bisect(time, T_des, lo, hi)), s
+    v = eps_des / factor
+    s_eps = a3 / (v ** (1.0 + 1.0 / mu) + v ** (1.0 - 1.0 / mu))
+    while factor * ultimate_bound(s_eps, s_eps, mu, a3) > eps_des:  # rounding
+        s_eps = math.nextafter(s_eps, math.inf)
+    if time(s_eps) <= T_des:
+        return s_eps, s_eps
+    lo, hi = s_eps, s_eps * 2.0**0.125
+    while time(hi) > T_des:
+        lo, hi = hi, hi * 2.0**0.125
+        if hi > 1e300:  # pragma: no cover - T(s) -> 0 as s -> inf
+            raise ValueError("design_gains: no finite gain meets T_des")
+    return (s := _bisect(time, T_des, lo, hi)), s
 
 
-def _smallest_gain(time, T_des: float, s_min: float, mu: float) -> tuple[float, float]:
-    """Bisection for the smallest ``s >= s_min`` with ``time(s) <= T_des`` (decreasing)."""
-    x = max(s_min, mu * math.pi / (2.0 * T_des))  # the a3 = 0 answer as a first guess
-    if time(x) <= T_des:
-        hi, lo = x, x
-        while lo > s_min and time(lo) <= T_des:
-            hi, lo = lo, max(0.5 * lo, s_min)
-            if lo < 1e-300:
-                raise ValueError("design_gains: gain bracket underflow")  # pragma: no cover
-        if time(lo) <= T_des:  # lo == s_min meets both conditions
-            return lo, lo
-    else:
-        lo, hi = x, 2.0 * x
-        while time(hi) > T_des:
-            lo, hi = hi, 2.0 * hi
-            if hi > 1e300:
-                raise ValueError("design_gains: no finite gain meets T_des")  # pragma: no cover
-    for _ in range(200):  # keep time(lo) > T_des >= time(hi)
+def _bisect(time, T_des: float, lo: float, hi: float) -> float:
+    """Shrink ``[lo, hi]`` keeping ``time(lo) > T_des >= time(hi)``; return ``hi``."""
+    for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if not lo < mid < hi or hi - lo <= 1e-14 * hi:
+        if not lo < mid < hi or hi - lo <= 1e-13 * hi:
             break
         if time(mid) > T_des:
             lo = mid
         else:
             hi = mid
-    return hi, hi
+    return hi

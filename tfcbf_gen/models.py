@@ -68,6 +68,14 @@ class Model:
         return _DYNAMICS[self.kind](self, x)
 
 
+def dynamics_function(model: Model, name: str = "dyn"):
+    """The CasADi function ``x_k -> (f_k, g_k)`` with dense outputs (g column-major)."""
+    import casadi as ca
+    x = ca.SX.sym("x", model.n)
+    f, g = model.dynamics(x)
+    return ca.Function(name, [x], [ca.densify(f), ca.densify(g)], ["x"], ["f", "g"])
+
+
 def omni_input_matrix(L: float, R: float) -> np.ndarray:
     """``(B^T)^{-1} R`` of the omnidirectional robot, body frame (theta = 0)."""
     c, s = math.cos(math.pi / 6), math.sin(math.pi / 6)

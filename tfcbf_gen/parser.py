@@ -108,6 +108,7 @@ class _Parser:
         self.text = text
         self.where = where
         self.toks = tokenize(text, where)
+        self.psi_groups = self._psi_groups()
         self.i = 0
         self.depth = 0
 
@@ -166,20 +167,29 @@ class _Parser:
                 and nxt.kind == "op" and nxt.text in ("[", "("))
 
     def group_is_psi(self) -> bool:
-        """At '(' : does this parenthesised group contain a comparison at its top level?"""
-        depth = 0
-        for tok in self.toks[self.i:]:
+        """At '(' : does this parenthesised group hold predicates (see :meth:`_psi_groups`)?"""
+        return self.i in self.psi_groups
+
+    def _psi_groups(self) -> frozenset[int]:
+        """Token indices of the '(' that open a group of predicates: a comparison or a
+        temporal operator occurs inside it outside any call, index or vector, either at its
+        top level or inside nested grouping parentheses such as ``((a <= b))``.  One pass."""
+        groups: set[int] = set()
+        stack: list[tuple[int, bool]] = []  # open brackets: (token index, grouping '(' ?)
+        for k, tok in enumerate(self.toks):
             if tok.kind == "op" and tok.text in ("(", "["):
-                depth += 1
+                call = k > 0 and self.toks[k - 1].kind == "name"
+                stack.append((k, tok.text == "(" and not call))
             elif tok.kind == "op" and tok.text in (")", "]"):
-                depth -= 1
-                if depth == 0:
-                    return False
-            elif depth == 1 and tok.kind == "op" and tok.text in ("<=", ">=", "<", ">", "=="):
-                return True
-            elif depth == 1 and self._is_temporal_tok(tok):
-                return True
-        return False
+                if stack:
+                    stack.pop()
+            elif ((tok.kind == "op" and tok.text in ("<=", ">=", "<", ">", "=="))
+                  or self._is_temporal_tok(tok)):
+                for j, grouping in reversed(stack):
+                    if not grouping or j in groups:
+                        break
+                    groups.add(j)
+        return frozenset(groups)
 
     def _is_temporal_tok(self, tok: Token) -> bool:
         return tok.kind == "name" and tok.text in ("G", "F")

@@ -59,7 +59,10 @@ holds the QP and nothing else.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -73,6 +76,7 @@ __all__ = [
     "OsqpQP",
     "make_qp",
     "kkt_residual",
+    "kkt_residuals",
     "objective",
     "STATUS_OK",
     "STATUS_INACTIVE",
@@ -334,40 +338,53 @@ class OsqpQP:
     """The same QP through OSQP (1.x API), set up once and updated per solve.
 
     Variables ``z = (u, eps)``; ``P = diag(q, p)``, linear term ``(-q*unom, 0)``;
-    constraint rows: ``[a, 1] z >= c``, ``u`` box, ``eps >= 0``. The sparsity
-    pattern of ``A`` is fixed (entries ``a_i`` are stored even when 0), so every
-    solve after the first is an ``update`` (warm-started). Any OSQP status
-    other than "solved" raises :class:`QPError`.
+    constraint rows ``[a, 1] z >= c`` and the ``u`` box (infinite bounds are
+    OSQP's ``OSQP_INFTY``). The row ``eps >= 0`` is left out on purpose: it is
+    implied at the optimum (``eps = lam/p >= 0``; a negative ``eps`` could be
+    raised to 0, staying feasible and lowering the cost), so the solution is the
+    same, and with the row OSQP needed up to ~10^5 ADMM iterations on instances
+    whose boxes saturate (measured with osqp 1.1.3) instead of ~10^2 without
+    it. The sparsity pattern is fixed (``a_i`` stored even when 0), so every
+    solve after the first is an ``update``, warm-started. A status other than
+    "solved" raises :class:`QPError`. OSQP's C code prints "Polishing not
+    needed" to the process's stdout whatever ``verbose`` says; ``quiet``
+    redirects file descriptor 1 to the null device during each solve.
+
+    OSQP's tolerances are absolute/relative residual tolerances, not a
+    solution accuracy: on badly scaled data (e.g. ``a_i^2/q_i`` ~ 1e20) it may
+    stop with max_iter; on moderately scaled data it agrees with
+    :func:`solve_tiny` to ~1e-6 or better (tests/test_qp.py).
     """
 
     kind = "osqp"
 
-    def __init__(self, m: int, *, eps_abs: float = 1e-12, eps_rel: float = 1e-12,
-                 max_iter: int = 200_000, polishing: bool = True,
-                 warm_starting: bool = True, **settings):
+    def __init__(self, m: int, *, eps_abs: float = 1e-10, eps_rel: float = 1e-10,
+                 max_iter: int = 50_000, polishing: bool = True,
+                 polish_refine_iter: int = 20, warm_starting: bool = True,
+                 quiet: bool = True, **settings):
         if m <= 0:
             raise QPError(f"m must be positive, got {m}", STATUS_ERR_ARG)
         self.m = m
-        self.settings = dict(eps_abs=eps_abs, eps_rel=eps_rel, max_iter=max_iter,
-                             polishing=polishing, warm_starting=warm_starting,
-                             verbose=False, **settings)
+        self.quiet = quiet
+        self.settings = {"eps_abs": eps_abs, "eps_rel": eps_rel, "max_iter": max_iter,
+                         "polishing": polishing, "polish_refine_iter": polish_refine_iter,
+                         "warm_starting": warm_starting, "verbose": False, **settings}
         self._solver = None
-        # CSC pattern of A (m+2 rows, m+1 cols): column j < m holds rows 0, j+1;
-        # column m holds rows 0, m+1.
-        self._a_indices = np.array([r for j in range(m) for r in (0, j + 1)] + [0, m + 1],
+        self.info = None  # OSQP's info of the last solve (status, iter, prim_res, dual_res ...)
+        # CSC pattern of A ((m+1) x (m+1)): column j < m holds rows 0 and j+1
+        # (a_j and the box row of u_j); column m holds row 0 (eps).
+        self._a_indices = np.array([r for j in range(m) for r in (0, j + 1)] + [0],
                                    dtype=np.int64)
-        self._a_indptr = np.arange(0, 2 * (m + 1) + 1, 2, dtype=np.int64)
+        self._a_indptr = np.append(np.arange(0, 2 * m + 1, 2), 2 * m + 1).astype(np.int64)
         self._p_pattern = (np.arange(m + 1, dtype=np.int64), np.arange(m + 2, dtype=np.int64))
 
     def _data(self, a, c, q, p, lb, ub, un):
         m = self.m
         px = np.array(q + [p])
         lin = np.array([-q[i] * un[i] for i in range(m)] + [0.0])
-        ax = np.ones(2 * (m + 1))
+        ax = np.ones(2 * m + 1)
         ax[0:2 * m:2] = a
-        lo = np.array([c] + lb + [0.0])
-        up = np.array([_INF] + ub + [_INF])
-        return px, lin, ax, lo, up
+        return px, lin, ax, np.array([c] + lb), np.array([_INF] + ub)
 
     def solve(self, a, c, q, p, lb, ub, unom=None) -> QPSolution:
         import osqp
@@ -377,19 +394,64 @@ class OsqpQP:
         if m != self.m:
             raise QPError(f"a has {m} entries, expected {self.m}", STATUS_ERR_ARG)
         px, lin, ax, lo, up = self._data(a, c, q, p, lb, ub, un)
-        if self._solver is None:
-            P = sp.csc_matrix((px, *self._p_pattern), shape=(m + 1, m + 1))
-            A = sp.csc_matrix((ax, self._a_indices, self._a_indptr), shape=(m + 2, m + 1))
-            self._solver = osqp.OSQP()
-            self._solver.setup(P, lin, A, lo, up, **self.settings)
-        else:
-            self._solver.update(q=lin, l=lo, u=up, Px=px, Ax=ax)
-        res = self._solver.solve(raise_error=False)
+        with _quiet_fd1(self.quiet):
+            if self._solver is None:
+                P = sp.csc_matrix((px, *self._p_pattern), shape=(m + 1, m + 1))
+                A = sp.csc_matrix((ax, self._a_indices, self._a_indptr), shape=(m + 1, m + 1))
+                solver = osqp.OSQP()
+                solver.setup(P, lin, A, lo, up, **self.settings)
+                self._solver = solver
+            else:
+                self._solver.update(q=lin, l=lo, u=up, Px=px, Ax=ax)
+            res = self._solver.solve(raise_error=False)
+        self.info = res.info
         if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
             raise QPError(f"OSQP did not solve the QP: status {res.info.status!r} "
                           f"after {res.info.iter} iterations")
         x = np.asarray(res.x, dtype=float)
-        return _solution(x[:m].tolist(), float(x[m]), float(-res.y[0]), STATUS_OK)
+        return _solution(x[:m].tolist(), max(float(x[m]), 0.0), float(-res.y[0]), STATUS_OK)
+
+
+def _c_fflush() -> None:
+    """fflush(NULL) in the C runtime, so buffered C output goes where fd 1 points now."""
+    global _LIBC
+    if _LIBC is None:
+        import ctypes
+
+        try:
+            _LIBC = ctypes.CDLL(None)
+            _LIBC.fflush.argtypes = [ctypes.c_void_p]
+        except (OSError, AttributeError, TypeError):
+            _LIBC = False
+    if _LIBC:
+        _LIBC.fflush(None)
+
+
+_LIBC = None
+
+
+@contextlib.contextmanager
+def _quiet_fd1(enabled: bool):
+    """Send what C code writes to stdout (file descriptor 1) to the null device."""
+    if not enabled:
+        yield
+        return
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        _c_fflush()
+        os.dup2(null, 1)
+        yield
+    finally:
+        _c_fflush()
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
 
 
 def make_qp(kind: str, m: int):
@@ -405,46 +467,56 @@ def make_qp(kind: str, m: int):
 # Checks.
 
 
-def objective(u, eps, q, p, unom=None) -> float:
-    """1/2 sum q_i (u_i - unom_i)^2 + 1/2 p eps^2."""
+def objective(u, eps, q, p, unom=None):
+    """1/2 sum_i q_i (u_i - unom_i)^2 + 1/2 p eps^2; ``u`` of shape ``(..., m)``
+    (a batch gives an array, one instance a float)."""
     u = np.asarray(u, dtype=float)
     d = u - (0.0 if unom is None else np.asarray(unom, dtype=float))
-    return float(0.5 * np.sum(np.asarray(q, dtype=float) * d * d) + 0.5 * p * eps * eps)
+    eps = np.asarray(eps, dtype=float)
+    f = 0.5 * np.sum(np.asarray(q, dtype=float) * d * d, axis=-1) + 0.5 * np.asarray(p) * eps * eps
+    return float(f) if np.ndim(f) == 0 else f
 
 
 def kkt_residual(sol: QPSolution, a, c, q, p, lb, ub, unom=None) -> float:
-    """Relative KKT residual of ``sol`` (0 for the exact solution).
+    """Relative KKT residual of ``sol`` for the QP ``(a, c, q, p, lb, ub, unom)``
+    (0 for the exact solution); see :func:`kkt_residuals`."""
+    return float(kkt_residuals(sol.u, sol.eps, sol.lam, a, c, q, p, lb, ub, unom))
 
-    Maximum of natural residuals, each divided by the magnitude of the terms
-    it is computed from:
 
-    * stationarity with box complementarity: ``u - clip(unom + lam a/q, lb, ub)``
+def kkt_residuals(u, eps, lam, a, c, q, p, lb, ub, unom=None):
+    """Relative KKT residuals of a batch: ``u, a, q, lb, ub, unom`` of shape
+    ``(..., m)``, ``eps, lam, c, p`` of shape ``(...)``.
+
+    The maximum of natural residuals, each divided by the magnitude of the
+    terms it is computed from (so ~1e-16 means exact up to rounding):
+
+    * stationarity with box complementarity ``u - clip(unom + lam a/q, lb, ub)``
       and ``eps - max(lam, 0)/p``;
-    * the constraint ``g = a.u + eps - c``: ``min(lam * slope, g)``, zero iff
-      ``lam >= 0``, ``g >= 0`` and ``lam g = 0`` (``slope = sum a^2/q + 1/p``
+    * the constraint ``g = a.u + eps - c`` through ``min(lam * slope, g)``, which
+      is 0 iff ``lam >= 0``, ``g >= 0`` and ``lam g = 0`` (``slope = sum a^2/q + 1/p``
       converts ``lam`` into units of ``c``);
     * primal feasibility of the box and of ``eps >= 0``.
     """
     tiny = 1e-300
     a = np.asarray(a, dtype=float)
-    m = a.shape[0]
-    q = np.broadcast_to(np.asarray(q, dtype=float), (m,))
-    lb = np.broadcast_to(np.asarray(lb, dtype=float), (m,))
-    ub = np.broadcast_to(np.asarray(ub, dtype=float), (m,))
-    un = np.zeros(m) if unom is None else np.broadcast_to(np.asarray(unom, dtype=float), (m,))
-    u, eps, lam = np.asarray(sol.u, dtype=float), float(sol.eps), float(sol.lam)
+    q, lb, ub = (np.broadcast_to(np.asarray(x, dtype=float), a.shape) for x in (q, lb, ub))
+    un = np.zeros(a.shape) if unom is None else np.broadcast_to(np.asarray(unom, float), a.shape)
+    u = np.asarray(u, dtype=float)
+    eps, lam, c, p = (np.asarray(x, dtype=float) for x in (eps, lam, c, p))
 
-    step = lam * a / q
-    stat_u = np.abs(u - np.clip(un + step, lb, ub))
-    scale_u = np.maximum.reduce([np.abs(u), np.abs(un), np.abs(step), np.full(m, tiny)])
-    eps_ref = max(lam, 0.0) / p
-    stat_eps = abs(eps - eps_ref) / max(abs(eps), abs(eps_ref), tiny)
-
-    g = float(a @ u) + eps - c
-    lam_c = lam * (float(np.sum(a * a / q)) + 1.0 / p)
-    scale_c = max(abs(c), float(np.sum(np.abs(a * u))), abs(eps), abs(lam_c), tiny)
-    comp = abs(min(lam_c, g)) / scale_c
-
+    step = lam[..., None] * a / q
+    scale_u = np.maximum(np.maximum(np.abs(u), np.abs(un)), np.maximum(np.abs(step), tiny))
+    stat_u = np.abs(u - np.clip(un + step, lb, ub)) / scale_u
     box = np.maximum(np.maximum(lb - u, u - ub), 0.0) / scale_u
-    return float(max(np.max(stat_u / scale_u), stat_eps, comp, np.max(box),
-                     max(-eps, 0.0) / max(abs(eps_ref), abs(eps), tiny)))
+    eps_ref = np.maximum(lam, 0.0) / p
+    scale_e = np.maximum(np.maximum(np.abs(eps), np.abs(eps_ref)), tiny)
+    stat_eps = (np.abs(eps - eps_ref) + np.maximum(-eps, 0.0)) / scale_e
+
+    g = np.sum(a * u, axis=-1) + eps - c
+    lam_c = lam * (np.sum(a * a / q, axis=-1) + 1.0 / p)
+    scale_c = np.maximum.reduce([np.abs(c), np.sum(np.abs(a * u), axis=-1), np.abs(eps),
+                                 np.abs(lam_c), np.full(np.shape(g), tiny)])
+    comp = np.abs(np.minimum(lam_c, g)) / scale_c
+    r = np.maximum(np.maximum(np.max(stat_u, axis=-1), np.max(box, axis=-1)),
+                   np.maximum(stat_eps, comp))
+    return float(r) if np.ndim(r) == 0 else r

@@ -54,7 +54,7 @@ def plant_function(spec: Spec) -> ca.Function:
                 extra[i] = push[r]
             rates[k] = rates[k] + extra
     return ca.Function(f"{spec.name}_plant", [ca.vertcat(*xs), ca.vertcat(*us)],
-                       [ca.vertcat(*rates)], ["x", "u"], ["xdot"])
+                       [ca.densify(ca.vertcat(*rates))], ["x", "u"], ["xdot"])
 
 
 @dataclass(frozen=True)

@@ -624,11 +624,12 @@ def _task(a: dict, where: str, me: str, constants, outputs, horizon: float):
 
 
 def _check_predicate(pred: Predicate, scope: Scope) -> set[str]:
+    for side in (pred.lhs, pred.rhs):
+        if analyse(side, scope).shape != 0:
+            raise scope.error(side, "a predicate compares two scalars; this side is a vector "
+                                    "(use norm(...), a component [i], or dot(...))")
     h = predicate_function(pred)
     info = analyse(h, scope)
-    if info.shape != 0:
-        raise scope.error(pred, "a predicate compares two scalars; this side is a vector "
-                                "(use norm(...), a component [i], or dot(...))")
     if not info.agents:
         raise scope.error(pred, "the predicate does not depend on any agent's state")
     if not info.curvature.is_concave:

@@ -1,0 +1,37 @@
+# The C harness: a closed-loop simulator linked against one generated controller folder.
+#   make GEN=../generated/paper_example            -> build/paper_example/harness
+#   make GEN=... BUILD=/some/cache/dir            (tfcbf-gen simulate --backend c does this)
+GEN ?= ../generated/paper_example
+NAME ?= $(notdir $(abspath $(GEN)))
+BUILD ?= build/$(NAME)
+CC ?= cc
+CFLAGS ?= -O2
+STRICT = -std=c99 -Wall -Wextra -Wpedantic -Wshadow
+CASADI_FLAGS = -std=c99 -Wall -Wextra -Wno-unused-parameter
+
+HERE := $(dir $(abspath $(lastword $(MAKEFILE_LIST))))
+STRICT_SRC = $(GEN)/$(NAME).c $(GEN)/$(NAME)_team.c $(GEN)/tfcbf_step.c $(GEN)/tfcbf_qp.c \
+             $(GEN)/tfcbf_status.c
+CASADI_SRC = $(GEN)/$(NAME)_fns.c $(GEN)/$(NAME)_plant.c
+OBJ = $(patsubst $(GEN)/%.c,$(BUILD)/%.o,$(STRICT_SRC) $(CASADI_SRC)) $(BUILD)/tfcbf_harness.o
+
+$(BUILD)/harness: $(OBJ)
+	$(CC) $(CFLAGS) -o $@ $^ -lm
+
+$(BUILD)/tfcbf_harness.o: $(HERE)tfcbf_harness.c $(wildcard $(GEN)/*.h) | $(BUILD)
+	$(CC) $(CFLAGS) $(STRICT) -I$(GEN) -DTFCBF_TEAM_HEADER='"$(NAME)_team.h"' \
+	    -DTFCBF_TEAM=$(NAME)_team -c $< -o $@
+
+$(BUILD)/$(NAME)_fns.o $(BUILD)/$(NAME)_plant.o: $(BUILD)/%.o: $(GEN)/%.c $(wildcard $(GEN)/*.h) | $(BUILD)
+	$(CC) $(CFLAGS) $(CASADI_FLAGS) -I$(GEN) -c $< -o $@
+
+$(BUILD)/%.o: $(GEN)/%.c $(wildcard $(GEN)/*.h) | $(BUILD)
+	$(CC) $(CFLAGS) $(STRICT) -I$(GEN) -c $< -o $@
+
+$(BUILD):
+	mkdir -p $@
+
+clean:
+	rm -rf build
+
+.PHONY: clean

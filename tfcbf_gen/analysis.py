@@ -1,0 +1,270 @@
+r"""What the theory promises for a spec: delta_k, eps_max, T_k, and the checks behind them.
+
+``delta_k`` must bound the neighbours' unknown effect (the paper's Theorem 1 and
+Proposition 1): ``delta_k >= C~_k sup ||dH^k/dxbar_k||``.  Four estimates (theory.md §3.3):
+
+* ``fixed``: the spec's number.
+* ``analytic``: ``||dH/dxbar|| <= max_j ||dh_j/dxbar||`` (the softmax weights are a convex
+  combination); for ``h = c - ||A xbar + b||`` this is ``sigma_max(A)``, for affine ``h``
+  the norm of its constant gradient.  A true bound; other predicates have none here.
+* ``sampled``: the largest ``||dH/dxbar||`` over Latin-hypercube samples of the domain box
+  and of ``[0, s_last]``.  An estimate from below of the sup.
+* ``trajectory``: simulate, take ``C~ max_t ||dH/dxbar||`` along the closed loop, simulate
+  again with it, until it repeats (what the paper's numbers suggest it did).
+
+Every estimate is rounded *up* to four significant digits: conservative, and stable in the
+last bits across platforms, so generated code is reproducible.
+
+Checks: the rho condition (the paper's remark after Theorem 1 and theory.md §4), and joint
+non-emptiness of every mode (theory.md §1.4 rule 5).  The fixed-time numbers come from
+:mod:`tfcbf_gen.fixedtime`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from . import fixedtime
+from .barrier import AgentBarrier, Design, _domain_box
+from .controller import rho
+from .optim import maximise
+from .errors import SpecError
+from .expr import CasadiBackend, evaluate
+from .printer import to_text
+from .spec import predicate_function
+from .syntax import Call
+
+TRAJECTORY_ITERATIONS = 8
+
+
+def round_up(x: float, digits: int = 4) -> float:
+    """The smallest number with ``digits`` significant digits that is ``>= x``."""
+    if x <= 0 or not math.isfinite(x):
+        return x
+    r = float(f"{x:.{digits}g}")
+    if r < x:
+        e = math.floor(math.log10(x)) - (digits - 1)
+        r = float(f"{r + 10.0 ** e:.{digits}g}")
+    return r
+
+
+@dataclass(frozen=True)
+class DeltaEstimate:
+    method: str
+    value: float | None  # None: not available for this spec
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Check:
+    passed: bool
+    margin: float
+    where: str
+
+
+def _grad_columns(ab: AgentBarrier, gradient: str) -> np.ndarray:
+    cols = np.arange(ab.nbar)
+    if gradient == "neighbours":
+        cols = np.setdiff1d(cols, np.arange(ab.own.start, ab.own.stop))
+    return cols
+
+
+def delta_analytic(design: Design, ab: AgentBarrier) -> DeltaEstimate:
+    spec, agent = design.spec, ab.agent
+    from .barrier import _symbols
+    xs, _, lookup = _symbols(spec, ab.neighbours)
+    cols = _grad_columns(ab, spec.analysis.delta_gradient)
+    worst = 0.0
+    for d in ab.terms:
+        pred = d.term.predicate
+        h = evaluate(predicate_function(pred), CasadiBackend(), lookup)
+        grad = ca.gradient(h, xs)
+        if not ca.depends_on(grad, xs):  # affine predicate: constant gradient
+            g = np.asarray(ca.evalf(grad), dtype=float).ravel()[cols]
+            worst = max(worst, float(np.linalg.norm(g)))
+            continue
+        lhs = pred.lhs if pred.op == "<=" else pred.rhs
+        if (agent.barrier.predicate_form == "norm" and isinstance(lhs, Call)
+                and lhs.func == "norm"):
+            e = evaluate(lhs.args[0], CasadiBackend(), lookup)
+            J = ca.jacobian(e, xs)
+            if not ca.depends_on(J, xs):
+                A = np.asarray(ca.evalf(J), dtype=float)[:, cols]
+                worst = max(worst, float(np.linalg.norm(A, 2)))
+                continue
+        return DeltaEstimate("analytic", None, f"no a-priori gradient bound for "
+                                               f"'{to_text(pred)}'")
+    return DeltaEstimate("analytic", round_up(agent.tuning.c_tilde * worst),
+                         "C~ max_j sup |dh_j/dxbar| (a bound)")
+
+
+def delta_sampled(design: Design, ab: AgentBarrier) -> DeltaEstimate:
+    spec = design.spec
+    an = spec.analysis
+    rng = np.random.default_rng(an.seed)
+    lo, hi = _domain_box(spec, ab.neighbours)
+    lo = np.where(np.isfinite(lo), lo, -math.pi)
+    hi = np.where(np.isfinite(hi), hi, math.pi)
+    n = an.samples
+    # Latin hypercube: one sample per stratum in every coordinate.
+    u = (rng.permuted(np.tile(np.arange(n), (ab.nbar + 1, 1)), axis=1).T
+         + rng.uniform(size=(n, ab.nbar + 1))) / n
+    X = lo + u[:, :-1] * (hi - lo)
+    T = u[:, -1] * max(ab.switching[-1], spec.dt)
+    masks = np.stack([ab.mask(t) for t in T])
+    fn = ab.function.map(n)
+    _, _, dbar, _ = fn(X.T, T[None, :], masks.T)
+    G = np.asarray(dbar, dtype=float)[_grad_columns(ab, an.delta_gradient), :]
+    worst = float(np.max(np.linalg.norm(G, axis=0)))
+    return DeltaEstimate("sampled", round_up(ab.agent.tuning.c_tilde * worst),
+                         f"max over {n} Latin-hypercube samples (an estimate from below)")
+
+
+def delta_trajectory(design: Design, qp: str = "tiny", start: dict[str, float] | None = None):
+    """Iterate simulate -> C~ max_t |dH/dxbar| -> simulate to a fixed point.
+
+    Returns ``(estimates, trajectory, iterations)``; agents whose delta is fixed in the
+    spec keep it."""
+    from .sim import simulate
+    spec = design.spec
+    deltas = dict(start or {})
+    for ab in design.agents:
+        if ab.agent.tuning.delta is not None:
+            deltas[ab.agent.name] = ab.agent.tuning.delta
+        elif ab.agent.name not in deltas:
+            first = delta_analytic(design, ab).value
+            deltas[ab.agent.name] = first if first is not None else ab.agent.tuning.c_tilde
+    history = [dict(deltas)]
+    for it in range(1, TRAJECTORY_ITERATIONS + 1):
+        traj = simulate(design, deltas, qp)
+        new = {}
+        for ab in design.agents:
+            a = ab.agent
+            if a.tuning.delta is not None:
+                new[a.name] = a.tuning.delta
+                continue
+            g = (traj.grad_norm if spec.analysis.delta_gradient == "full"
+                 else traj.grad_norm_neighbours)[a.name]
+            finite = g[np.isfinite(traj.H[a.name])]
+            new[a.name] = round_up(a.tuning.c_tilde * float(np.max(finite, initial=0.0)))
+        if new == deltas:
+            est = {n: DeltaEstimate("trajectory", v, f"fixed point after {it} simulations")
+                   for n, v in new.items()}
+            return est, traj, it
+        if new in history:
+            worst = {n: max(h[n] for h in history + [new]) for n in new}
+            est = {n: DeltaEstimate("trajectory", v, "the iteration cycles; the largest value "
+                                                     "of the cycle is reported")
+                   for n, v in worst.items()}
+            return est, simulate(design, worst, qp), it
+        history.append(new)
+        deltas = new
+    est = {n: DeltaEstimate("trajectory", v, f"no fixed point after "
+                                             f"{TRAJECTORY_ITERATIONS} simulations")
+           for n, v in deltas.items()}
+    return est, traj, TRAJECTORY_ITERATIONS
+
+
+def resolve_deltas(design: Design, qp: str = "tiny") -> dict[str, DeltaEstimate]:
+    """The delta_k each controller uses: the spec's number, else [analysis].delta_method."""
+    spec = design.spec
+    method = spec.analysis.delta_method
+    out: dict[str, DeltaEstimate] = {}
+    for ab in design.agents:
+        a = ab.agent
+        if a.tuning.delta is not None:
+            out[a.name] = DeltaEstimate("fixed", a.tuning.delta, "given in the spec")
+        elif method == "fixed":
+            raise SpecError(f"agents[{a.index}].delta", "delta is 'auto' but "
+                                                        "analysis.delta_method is 'fixed'; give a number")
+        elif method == "analytic":
+            est = delta_analytic(design, ab)
+            if est.value is None:
+                raise SpecError("analysis.delta_method", f"agent {a.name}: {est.note}; use "
+                                                         "'sampled' or 'trajectory'")
+            out[a.name] = est
+        elif method == "sampled":
+            out[a.name] = delta_sampled(design, ab)
+    if method == "trajectory" and len(out) < len(design.agents):
+        est, _, _ = delta_trajectory(design, qp)
+        for name, e in est.items():
+            out.setdefault(name, e)
+    return out
+
+
+# -------------------------------------------------------------------------------- checks
+
+
+def rho_condition(design: Design, ab: AgentBarrier) -> Check:
+    """theory.md §4: at the top of the barrier, ``dH/dt + rho(H_max(t)) >= chi > 0``.
+
+    Where dH/dxbar = 0 the QP cannot move H up; the barrier must then not shrink faster than
+    rho allows.  Checked on a time grid of [0, s_last] (midpoints, away from switches)."""
+    spec, a = design.spec, ab.agent
+    lo, hi = _domain_box(spec, ab.neighbours)
+    xs = ca.SX.sym("x", ab.nbar)
+    t_sym, mask_sym = ca.SX.sym("t"), ca.SX.sym("mask", ab.p)
+    H_sym = ab.function(xs, t_sym, mask_sym)[0]
+    g1, g2 = 1 + 1 / a.tuning.mu, 1 - 1 / a.tuning.mu
+    n = spec.analysis.rho_grid
+    end = ab.switching[-1]
+    x = np.zeros(ab.nbar)
+    worst, at = math.inf, ""
+    for t in (np.arange(n) + 0.5) * end / n:
+        _, x, ok = maximise(H_sym, xs, lo, hi, x, p=ca.vertcat(t_sym, mask_sym),
+                            pval=np.concatenate([[t], ab.mask(float(t))]))
+        if not ok:
+            return Check(False, math.nan, f"max H could not be computed at t = {t:.4g}")
+        Hmax, _, _, dHdt = ab.evaluate(x, float(t))
+        chi = rho(Hmax, a.tuning.alpha, a.tuning.beta, g1, g2) + dHdt
+        if chi < worst:
+            worst, at = chi, f"t = {t:.4g}"
+    return Check(worst > 0, worst, at)
+
+
+def nonempty(design: Design, ab: AgentBarrier) -> Check:
+    """theory.md §1.4 rule 5 (the paper's Assumption 1): in every mode the set reached as
+    gamma_j -> gamma_inf^j keeps a non-empty interior, i.e. some xbar has
+
+        -(1/eta) ln sum_{j active} exp(-eta (h_j(xbar) - gamma_inf^j)) > 0,
+
+    which min_j (h_j - gamma_inf^j) > ln(p)/eta implies.  The margin is the max of the
+    left-hand side over the domain box (a smooth concave maximisation)."""
+    spec = design.spec
+    lo, hi = _domain_box(spec, ab.neighbours)
+    xs = ca.SX.sym("x", ab.nbar)
+    h = ab.h_function(xs)
+    worst, where = math.inf, ""
+    for t in [0.0] + [sw + spec.dt / 2 for sw in ab.switching[:-1]]:
+        act = [j for j, on in enumerate(ab.mask(t)) if on]
+        b = ca.vertcat(*[h[j] - ab.terms[j].gamma_inf for j in act])
+        m = ca.mmin(b)
+        smooth_min = m - ca.log(ca.sum1(ca.exp(-ab.eta * (b - m)))) / ab.eta
+        value, _, ok = maximise(smooth_min, xs, lo, hi, np.zeros(ab.nbar))
+        if not ok:
+            return Check(False, math.nan, f"the solver failed for the mode starting at "
+                                          f"t = {t:.4g}")
+        if value < worst:
+            worst, where = value, f"mode starting at t = {t:.4g}"
+    return Check(worst > 0, worst, where)
+
+
+# -------------------------------------------------------------------------------- bounds
+
+
+def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
+    t = ab.agent.tuning
+    an = design.spec.analysis
+    paper = fixedtime.paper_bounds(t.alpha, t.beta, t.mu, delta, an.k)
+    exact = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, delta, an.target_factor)
+    out = {"paper": {"branch": paper.branch, "eps_max": paper.eps_max, "T": paper.T},
+           "exact": {"V_star": exact.V_star, "target": exact.target, "T": exact.T}}
+    if paper.branch == "delta>2sqrt(ab)":
+        corr = fixedtime.corrected_first_branch(t.alpha, t.beta, t.mu, delta, an.k)
+        out["paper_corrected"] = {"T": corr.T, "eps_max": corr.D_bound, "k": an.k,
+                                  "note": "eq. (T) first branch corrected (theory.md §5.2)"}
+    return out

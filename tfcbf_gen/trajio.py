@@ -1,0 +1,97 @@
+"""Trajectory CSV files (architecture.md §6).
+
+Header row, then one row per controller sample ``t = 0, dt, ..., horizon``.  Columns: ``t``,
+then for each agent ``A`` in spec order ``A.x0 .. A.x{n-1}``, ``A.u0 .. A.u{m-1}``, ``A.H``,
+``A.eps``.  Numbers are written with ``repr`` (shortest round-trip text of the double), so a
+file read back gives the same doubles.  The C harness writes ``%.17g``, which reads back to
+the same doubles too.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SpecError
+
+
+@dataclass(frozen=True)
+class Table:
+    """A trajectory read from CSV: column names and an (N, len(columns)) array."""
+
+    columns: tuple[str, ...]
+    data: np.ndarray
+    path: str
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, self.columns.index(name)]
+
+    def agents(self) -> list[str]:
+        """Agent names in column order (from the ``A.H`` columns)."""
+        return [c[:-2] for c in self.columns if c.endswith(".H")]
+
+    def block(self, agent: str, kind: str) -> np.ndarray:
+        """The ``x`` or ``u`` columns of ``agent`` as an (N, k) array."""
+        cols = [i for i, c in enumerate(self.columns)
+                if c.startswith(f"{agent}.{kind}") and c[len(agent) + 2:].isdigit()]
+        return self.data[:, cols]
+
+
+def _fmt(v: float) -> str:
+    if math.isnan(v):
+        return "nan"
+    if math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return repr(float(v))
+
+
+def write_csv(path: str | Path, columns: list[str], data: np.ndarray) -> None:
+    """Write atomically: a partial file never replaces an existing one."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".csv", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", newline="") as fh:
+            fh.write(",".join(columns) + "\n")
+            for row in data:
+                fh.write(",".join(_fmt(v) for v in row) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def read_csv(path: str | Path) -> Table:
+    """Read a trajectory CSV; problems raise SpecError with the line number."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SpecError("", f"cannot read the trajectory: {exc}") from None
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    if not lines:
+        raise SpecError("", "the trajectory file is empty")
+    columns = tuple(c.strip() for c in lines[0].split(","))
+    if not columns or columns[0] != "t" or len(set(columns)) != len(columns):
+        raise SpecError("line 1", "the header must start with 't' and name each column once")
+    rows = []
+    for i, ln in enumerate(lines[1:], start=2):
+        cells = ln.split(",")
+        if len(cells) != len(columns):
+            raise SpecError(f"line {i}", f"{len(cells)} values for {len(columns)} columns")
+        try:
+            rows.append([float(c) for c in cells])
+        except ValueError:
+            raise SpecError(f"line {i}", "a value is not a number") from None
+    if not rows:
+        raise SpecError("", "the trajectory has a header but no samples")
+    data = np.array(rows, dtype=float)
+    if not np.all(np.isfinite(data[:, 0])) or np.any(np.diff(data[:, 0]) <= 0):
+        raise SpecError("t", "times must be finite and strictly increasing")
+    return Table(columns, data, str(path))
