@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .barrier import AgentBarrier
+from .fastfn import Evaluator
 from .models import dynamics_function
 from .qp import make_qp
 
@@ -62,6 +63,8 @@ class Controller:
         self.lb, self.ub = list(agent.u_min), list(agent.u_max)
         self.n, self.m = agent.model.n, agent.model.m
         self.dynamics = dynamics_function(agent.model)
+        self._barrier = Evaluator(barrier.function)
+        self._dynamics = Evaluator(self.dynamics)
         self.qp = make_qp(qp, self.m)
 
     def step(self, xbar: np.ndarray, t: float) -> StepResult:
@@ -69,22 +72,23 @@ class Controller:
         mask = b.mask(t)
         if not mask.any():
             return StepResult(np.zeros(self.m), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
-        H_, dk_, dbar_, dt_ = b.function(xbar, t, mask)
-        H, dHdt = float(H_), float(dt_)
-        dk = np.asarray(dk_, dtype=float).ravel().tolist()
-        f_, g_ = self.dynamics(xbar[b.own])
-        f = np.asarray(f_, dtype=float).ravel().tolist()
-        g = np.asarray(g_, dtype=float)  # n x m
+        H_, dk_, dbar_, dt_ = self._barrier(xbar, t, mask)
+        H, dHdt = float(H_[0]), float(dt_[0])
+        dk = dk_.tolist()
+        dbar = dbar_.copy()
+        f_, g_ = self._dynamics(xbar[b.own])
+        f = f_.tolist()
+        g = g_.tolist()  # n x m, column-major
+        n = self.n
         a = []
         for i in range(self.m):
             s = 0.0
-            for r in range(self.n):
-                s += dk[r] * float(g[r, i])
+            for r in range(n):
+                s += dk[r] * g[i * n + r]
             a.append(s)
         lf = 0.0
         for r in range(self.n):
             lf += dk[r] * f[r]
         c = self.delta - rho(H, self.alpha, self.beta, self.g1, self.g2) - dHdt - lf
         sol = self.qp.solve(a, c, self.q, self.p, self.lb, self.ub)
-        return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), H,
-                          np.asarray(dbar_, dtype=float).ravel(), STATUS_OK)
+        return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), H, dbar, STATUS_OK)

@@ -71,14 +71,20 @@ class _Series:
 
 def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
              design: "Design | None" = None, eps_max: Mapping[str, float] | None = None, *,
-             out_dir: str | os.PathLike, heading_every: float = 10.0) -> list[Path]:
+             out_dir: str | os.PathLike, heading_every: float | None = None) -> list[Path]:
     """Write ``barriers.png``, ``paths.png``, ``inputs.png``, ``slack.png`` into ``out_dir``
-    (created if needed); return their paths in that order."""
+    (created if needed); return their paths in that order.
+
+    ``eps_max`` maps agent names to the residual bound drawn at ``-eps_max``;
+    ``heading_every`` (s) spaces the heading triangles (default: a round step giving about
+    ten triangles over the run, 10 s for the paper's 90 s)."""
     if spec is None and design is not None:
         spec = design.spec
     if spec is None and not isinstance(data, Table):
         spec = getattr(data, "spec", None)
     t, series = _read(data, spec)
+    if heading_every is None:
+        heading_every = _round_step((t[-1] - t[0]) / 9.0)
     switching = {b.agent.name: tuple(b.switching) for b in design.agents} if design else {}
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -211,6 +217,15 @@ def _clip(ax, values: np.ndarray, levels: list[float]) -> None:
 _ARROW = np.array([[1.0, 0.0], [-0.6, 0.55], [-0.6, -0.55], [1.0, 0.0]])
 
 
+def _round_step(x: float) -> float:
+    """The number of the form {1, 2, 5} * 10^k nearest to ``x`` (> 0) on a log scale."""
+    if not (x > 0 and math.isfinite(x)):
+        return 1.0
+    k = math.floor(math.log10(x))
+    return min((m * 10.0 ** e for e in (k, k + 1) for m in (1, 2, 5)),
+               key=lambda c: abs(math.log(c / x)))
+
+
 def _heading_marker(theta: float) -> MarkerStyle:
     c, s = math.cos(theta), math.sin(theta)
     verts = _ARROW @ np.array([[c, s], [-s, c]])
@@ -237,8 +252,8 @@ def _paths(t, series, heading_every: float) -> Figure:
                 i = min(int(np.searchsorted(t, tm - 1e-9 * heading_every)), len(t) - 1)
                 th = float(s.x[i, s.heading])
                 if math.isfinite(th) and math.isfinite(px[i]) and math.isfinite(py[i]):
-                    ax.plot(px[i], py[i], marker=_heading_marker(th), color=color, ms=11,
-                            ls="none", alpha=0.85)
+                    ax.plot(px[i], py[i], marker=_heading_marker(th), color=color, ms=10,
+                            ls="none", alpha=0.85, zorder=4)
         drawn += 1
     if not drawn:
         _no_data(ax, "no planar positions in the data")

@@ -60,9 +60,8 @@ holds the QP and nothing else.
 from __future__ import annotations
 
 import contextlib
+import io
 import math
-import os
-import sys
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -346,9 +345,10 @@ class OsqpQP:
     whose boxes saturate (measured with osqp 1.1.3) instead of ~10^2 without
     it. The sparsity pattern is fixed (``a_i`` stored even when 0), so every
     solve after the first is an ``update``, warm-started. A status other than
-    "solved" raises :class:`QPError`. OSQP's C code prints "Polishing not
-    needed" to the process's stdout whatever ``verbose`` says; ``quiet``
-    redirects file descriptor 1 to the null device during each solve.
+    "solved" raises :class:`QPError`; ``info`` holds OSQP's info of the last
+    solve. OSQP prints "Polishing not needed ..." (through ``sys.stdout``)
+    whatever ``verbose`` says; ``quiet`` discards ``sys.stdout`` output during
+    each solve (process-wide while it runs, like any stdout redirection).
 
     OSQP's tolerances are absolute/relative residual tolerances, not a
     solution accuracy: on badly scaled data (e.g. ``a_i^2/q_i`` ~ 1e20) it may
@@ -394,7 +394,7 @@ class OsqpQP:
         if m != self.m:
             raise QPError(f"a has {m} entries, expected {self.m}", STATUS_ERR_ARG)
         px, lin, ax, lo, up = self._data(a, c, q, p, lb, ub, un)
-        with _quiet_fd1(self.quiet):
+        with _quiet_stdout(self.quiet):
             if self._solver is None:
                 P = sp.csc_matrix((px, *self._p_pattern), shape=(m + 1, m + 1))
                 A = sp.csc_matrix((ax, self._a_indices, self._a_indptr), shape=(m + 1, m + 1))
@@ -412,46 +412,14 @@ class OsqpQP:
         return _solution(x[:m].tolist(), max(float(x[m]), 0.0), float(-res.y[0]), STATUS_OK)
 
 
-def _c_fflush() -> None:
-    """fflush(NULL) in the C runtime, so buffered C output goes where fd 1 points now."""
-    global _LIBC
-    if _LIBC is None:
-        import ctypes
-
-        try:
-            _LIBC = ctypes.CDLL(None)
-            _LIBC.fflush.argtypes = [ctypes.c_void_p]
-        except (OSError, AttributeError, TypeError):
-            _LIBC = False
-    if _LIBC:
-        _LIBC.fflush(None)
+class _Discard(io.TextIOBase):
+    def write(self, s: str) -> int:
+        return len(s)
 
 
-_LIBC = None
-
-
-@contextlib.contextmanager
-def _quiet_fd1(enabled: bool):
-    """Send what C code writes to stdout (file descriptor 1) to the null device."""
-    if not enabled:
-        yield
-        return
-    try:
-        sys.stdout.flush()
-        saved = os.dup(1)
-    except (AttributeError, OSError, ValueError):
-        yield
-        return
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        _c_fflush()
-        os.dup2(null, 1)
-        yield
-    finally:
-        _c_fflush()
-        os.dup2(saved, 1)
-        os.close(saved)
-        os.close(null)
+def _quiet_stdout(enabled: bool):
+    """Discard what OSQP's extension writes to ``sys.stdout`` (PySys_WriteStdout)."""
+    return contextlib.redirect_stdout(_Discard()) if enabled else contextlib.nullcontext()
 
 
 def make_qp(kind: str, m: int):

@@ -27,6 +27,7 @@ import numpy as np
 
 from .barrier import Design
 from .controller import Controller
+from .fastfn import Evaluator
 from .spec import Spec
 
 
@@ -109,16 +110,17 @@ class _Progress:
 
 
 def rk4(F, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+    """One classical RK4 step of ``xdot = F(x, u)`` with ``u`` held (same order as C)."""
     h2 = dt / 2.0
-    k1 = np.asarray(F(x, u), dtype=float).ravel()
-    k2 = np.asarray(F(x + h2 * k1, u), dtype=float).ravel()
-    k3 = np.asarray(F(x + h2 * k2, u), dtype=float).ravel()
-    k4 = np.asarray(F(x + dt * k3, u), dtype=float).ravel()
+    k1 = F(x, u)[0].copy()
+    k2 = F(x + h2 * k1, u)[0].copy()
+    k3 = F(x + h2 * k2, u)[0].copy()
+    k4 = F(x + dt * k3, u)[0].copy()
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
 def euler(F, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
-    return x + dt * np.asarray(F(x, u), dtype=float).ravel()
+    return x + dt * F(x, u)[0]
 
 
 def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
@@ -126,7 +128,7 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
     """Run the closed loop of ``design`` over the horizon with the given ``delta_k``."""
     spec = design.spec
     ctrls = [Controller(b, deltas[b.agent.name], qp) for b in design.agents]
-    F = plant_function(spec)
+    F = Evaluator(plant_function(spec))
     step = rk4 if spec.integrator == "rk4" else euler
     sizes = [a.model.n for a in spec.agents]
     starts = np.cumsum([0] + sizes)
@@ -153,9 +155,10 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
             r = ctrl.step(x[pick], t)
             name = b.agent.name
             U[name][i], H[name][i], E[name][i] = r.u, r.H, r.eps
-            G[name][i] = math.sqrt(float(np.dot(r.dH_dxbar, r.dH_dxbar)))
-            nb = np.delete(r.dH_dxbar, np.arange(b.own.start, b.own.stop))
-            GN[name][i] = math.sqrt(float(np.dot(nb, nb)))
+            full = float(np.dot(r.dH_dxbar, r.dH_dxbar))
+            own = r.dH_dxbar[b.own]
+            G[name][i] = math.sqrt(full)
+            GN[name][i] = math.sqrt(max(full - float(np.dot(own, own)), 0.0))
             us.append(r.u)
         if i < nsteps:
             x = step(F, x, np.concatenate(us), spec.dt)

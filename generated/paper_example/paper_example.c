@@ -1,0 +1,216 @@
+/*
+ * paper_example.c - per-agent step functions and their constant data (generated).
+ * The maths is in tfcbf_step.h and tfcbf_qp.h; the barrier functions in paper_example_fns.c.
+ */
+#include "paper_example.h"
+
+#include "paper_example_fns.h"
+#include "tfcbf_step.h"
+
+/* ---- agent r1 ------------------------------------------------------------------- */
+
+static const tfcbf_real paper_example_r1_input_weight[3] = {TFCBF_R(1.0), TFCBF_R(1.0), TFCBF_R(1.0)};
+static const tfcbf_real paper_example_r1_u_min[3] = {TFCBF_R(-200.0), TFCBF_R(-200.0), TFCBF_R(-200.0)};
+static const tfcbf_real paper_example_r1_u_max[3] = {TFCBF_R(200.0), TFCBF_R(200.0), TFCBF_R(200.0)};
+/* Step C: term j is active for t <= deactivation[j].  Terms: norm(r1.p + g1 - r2.p) <= 2; norm(r1.p + g2 - r3.p) <= 7.7; norm(r1.p - g3) <= 2 */
+static const tfcbf_real paper_example_r1_deactivation[3] = {TFCBF_R(90.0), TFCBF_R(35.0), TFCBF_R(90.0)};
+
+const tfcbf_agent_config paper_example_r1_config = {
+    .n = 3,
+    .m = 3,
+    .p = 3,
+    .alpha = TFCBF_R(1.0),
+    .beta = TFCBF_R(1.0),
+    .gamma1 = TFCBF_R(1.25),
+    .gamma2 = TFCBF_R(0.75),
+    .delta = TFCBF_R(1.345),
+    .slack_weight = TFCBF_R(1000000.0),
+    .input_weight = paper_example_r1_input_weight,
+    .u_min = paper_example_r1_u_min,
+    .u_max = paper_example_r1_u_max,
+    .deactivation = paper_example_r1_deactivation,
+};
+
+int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real mask[3];
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dxbar[9];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real w[29];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    int iw[1];
+    const tfcbf_real *arg[3];
+    tfcbf_real *res[4];
+    int i;
+    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
+        return TFCBF_ERR_ARG;
+    }
+    if (tfcbf_mask(3, paper_example_r1_deactivation, t, mask) == 0) {
+        for (i = 0; i < 3; ++i) {
+            u[i] = TFCBF_R(0.0);
+        }
+        *eps = TFCBF_R(0.0);
+        *H = TFCBF_INF;
+        return TFCBF_INACTIVE;
+    }
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = H;
+    res[1] = dH_dx;
+    res[2] = dH_dxbar;
+    res[3] = &dH_dt;
+    if (paper_example_r1_barrier(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    arg[0] = xbar + 0;
+    res[0] = f;
+    res[1] = g;
+    if (paper_example_r1_dyn(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    return tfcbf_step_qp(&paper_example_r1_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+}
+
+/* ---- agent r2 ------------------------------------------------------------------- */
+
+static const tfcbf_real paper_example_r2_input_weight[3] = {TFCBF_R(1.0), TFCBF_R(1.0), TFCBF_R(1.0)};
+static const tfcbf_real paper_example_r2_u_min[3] = {TFCBF_R(-200.0), TFCBF_R(-200.0), TFCBF_R(-200.0)};
+static const tfcbf_real paper_example_r2_u_max[3] = {TFCBF_R(200.0), TFCBF_R(200.0), TFCBF_R(200.0)};
+/* Step C: term j is active for t <= deactivation[j].  Terms: norm(r2.p - g1 - r1.p) <= 2; norm(r2.p - g4) <= 4; norm(r2.p + g1 - r3.p) <= 5 */
+static const tfcbf_real paper_example_r2_deactivation[3] = {TFCBF_R(90.0), TFCBF_R(35.0), TFCBF_R(90.0)};
+
+const tfcbf_agent_config paper_example_r2_config = {
+    .n = 3,
+    .m = 3,
+    .p = 3,
+    .alpha = TFCBF_R(1.0),
+    .beta = TFCBF_R(1.0),
+    .gamma1 = TFCBF_R(1.25),
+    .gamma2 = TFCBF_R(0.75),
+    .delta = TFCBF_R(1.415),
+    .slack_weight = TFCBF_R(1000000.0),
+    .input_weight = paper_example_r2_input_weight,
+    .u_min = paper_example_r2_u_min,
+    .u_max = paper_example_r2_u_max,
+    .deactivation = paper_example_r2_deactivation,
+};
+
+int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real mask[3];
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dxbar[9];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real w[29];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    int iw[1];
+    const tfcbf_real *arg[3];
+    tfcbf_real *res[4];
+    int i;
+    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
+        return TFCBF_ERR_ARG;
+    }
+    if (tfcbf_mask(3, paper_example_r2_deactivation, t, mask) == 0) {
+        for (i = 0; i < 3; ++i) {
+            u[i] = TFCBF_R(0.0);
+        }
+        *eps = TFCBF_R(0.0);
+        *H = TFCBF_INF;
+        return TFCBF_INACTIVE;
+    }
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = H;
+    res[1] = dH_dx;
+    res[2] = dH_dxbar;
+    res[3] = &dH_dt;
+    if (paper_example_r2_barrier(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    arg[0] = xbar + 3;
+    res[0] = f;
+    res[1] = g;
+    if (paper_example_r2_dyn(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    return tfcbf_step_qp(&paper_example_r2_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+}
+
+/* ---- agent r3 ------------------------------------------------------------------- */
+
+static const tfcbf_real paper_example_r3_input_weight[3] = {TFCBF_R(1.0), TFCBF_R(1.0), TFCBF_R(1.0)};
+static const tfcbf_real paper_example_r3_u_min[3] = {TFCBF_R(-200.0), TFCBF_R(-200.0), TFCBF_R(-200.0)};
+static const tfcbf_real paper_example_r3_u_max[3] = {TFCBF_R(200.0), TFCBF_R(200.0), TFCBF_R(200.0)};
+/* Step C: term j is active for t <= deactivation[j].  Terms: norm(r3.p - g2 - r1.p) <= 7.7; norm(r3.p - g5) <= 5; norm(r3.p - g1 - r2.p) <= 5 */
+static const tfcbf_real paper_example_r3_deactivation[3] = {TFCBF_R(35.0), TFCBF_R(60.0), TFCBF_R(90.0)};
+
+const tfcbf_agent_config paper_example_r3_config = {
+    .n = 3,
+    .m = 3,
+    .p = 3,
+    .alpha = TFCBF_R(1.0),
+    .beta = TFCBF_R(1.0),
+    .gamma1 = TFCBF_R(1.25),
+    .gamma2 = TFCBF_R(0.75),
+    .delta = TFCBF_R(1.415),
+    .slack_weight = TFCBF_R(1000000.0),
+    .input_weight = paper_example_r3_input_weight,
+    .u_min = paper_example_r3_u_min,
+    .u_max = paper_example_r3_u_max,
+    .deactivation = paper_example_r3_deactivation,
+};
+
+int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real mask[3];
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dxbar[9];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real w[29];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    int iw[1];
+    const tfcbf_real *arg[3];
+    tfcbf_real *res[4];
+    int i;
+    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
+        return TFCBF_ERR_ARG;
+    }
+    if (tfcbf_mask(3, paper_example_r3_deactivation, t, mask) == 0) {
+        for (i = 0; i < 3; ++i) {
+            u[i] = TFCBF_R(0.0);
+        }
+        *eps = TFCBF_R(0.0);
+        *H = TFCBF_INF;
+        return TFCBF_INACTIVE;
+    }
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = H;
+    res[1] = dH_dx;
+    res[2] = dH_dxbar;
+    res[3] = &dH_dt;
+    if (paper_example_r3_barrier(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    arg[0] = xbar + 6;
+    res[0] = f;
+    res[1] = g;
+    if (paper_example_r3_dyn(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    return tfcbf_step_qp(&paper_example_r3_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+}
+

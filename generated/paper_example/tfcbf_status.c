@@ -1,0 +1,29 @@
+/*
+ * tfcbf_status.c - messages for the status codes of tfcbf_types.h.
+ * The texts are mirrored in tfcbf_gen/qp.py (STATUS_MESSAGES).
+ */
+#include "tfcbf_types.h"
+
+const char *tfcbf_status_message(int status)
+{
+    switch (status) {
+    case TFCBF_OK:
+        return "ok";
+    case TFCBF_INACTIVE:
+        return "ok, no barrier term active";
+    case TFCBF_ERR_ARG:
+        return "bad argument (NULL pointer or dimension <= 0)";
+    case TFCBF_ERR_NONFINITE:
+        return "non-finite input";
+    case TFCBF_ERR_WEIGHT:
+        return "weight not positive";
+    case TFCBF_ERR_BOUNDS:
+        return "inconsistent input bounds";
+    case TFCBF_ERR_NUMERIC:
+        return "non-finite result";
+    case TFCBF_ERR_EVAL:
+        return "function evaluation failed";
+    default:
+        return "unknown status";
+    }
+}
