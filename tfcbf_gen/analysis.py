@@ -190,10 +190,44 @@ def resolve_deltas(design: Design, qp: str = "tiny") -> dict[str, DeltaEstimate]
         elif method == "sampled":
             out[a.name] = delta_sampled(design, ab)
     if method == "trajectory" and len(out) < len(design.agents):
-        est, _, _ = delta_trajectory(design, qp)
+        est = _cached_trajectory_deltas(design, qp)
         for name, e in est.items():
             out.setdefault(name, e)
     return out
+
+
+def _cache_key(design: Design, qp: str) -> str:
+    """Spec text + the package's own source: any change of either recomputes."""
+    import hashlib
+    from pathlib import Path
+    h = hashlib.sha256(design.spec.source.encode() + qp.encode())
+    for src in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(src.name.encode() + src.read_bytes())
+    return h.hexdigest()[:32]
+
+
+def _cached_trajectory_deltas(design: Design, qp: str) -> dict[str, DeltaEstimate]:
+    """delta_trajectory, memoised on disk (``$TFCBF_CACHE``, default ~/.cache/tfcbf_gen):
+    the fixed point costs a few closed-loop runs and every command needs it."""
+    import json
+    import os
+    from pathlib import Path
+    root = Path(os.environ.get("TFCBF_CACHE", Path.home() / ".cache" / "tfcbf_gen"))
+    path = root / "deltas" / f"{design.spec.name}-{_cache_key(design, qp)}.json"
+    try:
+        data = json.loads(path.read_text())
+        return {n: DeltaEstimate(**e) for n, e in data.items()}
+    except (OSError, ValueError, TypeError):
+        pass
+    est, _, _ = delta_trajectory(design, qp)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps({n: vars(e) for n, e in est.items()}, sort_keys=True))
+        os.replace(tmp, path)
+    except OSError:
+        pass  # a read-only home only costs the recomputation
+    return est
 
 
 # -------------------------------------------------------------------------------- checks
