@@ -297,8 +297,28 @@ def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
     exact = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, delta, an.target_factor)
     out = {"paper": {"branch": paper.branch, "eps_max": paper.eps_max, "T": paper.T},
            "exact": {"V_star": exact.V_star, "target": exact.target, "T": exact.T}}
+    out["guarantee"] = guarantee(ab, exact.T, exact.target)
     if paper.branch == "delta>2sqrt(ab)":
         corr = fixedtime.corrected_first_branch(t.alpha, t.beta, t.mu, delta, an.k)
         out["paper_corrected"] = {"T": corr.T, "eps_max": corr.D_bound, "k": an.k,
                                   "note": "eq. (T) first branch corrected (theory.md §5.2)"}
     return out
+
+
+def guarantee(ab: AgentBarrier, T: float, level: float) -> dict:
+    """What the fixed-time result implies for the task (theory.md §1.5).
+
+    After ``T`` the closed loop keeps ``H >= -level``; since ``b_j >= H`` that gives
+    ``h_j(t*_j) >= gamma_j(t*_j) - level`` at each deadline reached after ``T``: a lower bound
+    on the predicate's robustness.  Satisfaction is guaranteed when every deadline comes
+    after ``T`` and every such bound is >= 0; otherwise only least violation is."""
+    margins = []
+    late = []
+    for d in ab.terms:
+        if d.tstar < T:
+            late.append(d.term.text)
+        margins.append(d.gamma(d.tstar) - level)
+    worst = min(margins)
+    return {"first_deadline": min(d.tstar for d in ab.terms), "T": T,
+            "deadlines_before_T": late, "worst_margin": worst,
+            "satisfaction_guaranteed": not late and worst >= 0}

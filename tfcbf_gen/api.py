@@ -160,6 +160,12 @@ def bounds_report(spec, as_json: bool = False) -> str:
             c = e["paper_corrected"]
             lines.append(f"  paper, first branch corrected (k = {c['k']:g}): T = {c['T']:.6g} s "
                          f"to reach {c['eps_max']:.6g}")
+        g = e["guarantee"]
+        verdict = ("satisfaction guaranteed" if g["satisfaction_guaranteed"] else
+                   "only least violation guaranteed")
+        lines.append(f"  guarantee: {verdict} (worst h_j(t*) - level = {g['worst_margin']:.4g}"
+                     + (f"; deadlines before T: {len(g['deadlines_before_T'])}"
+                        if g["deadlines_before_T"] else "") + ")")
         r, n = e["rho_condition"], e["nonempty"]
         lines.append(f"  rho condition: {'passed' if r['passed'] else 'FAILED'}, margin "
                      f"chi = {r['margin']:.4g} ({r['at']})")

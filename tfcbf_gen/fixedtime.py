@@ -32,14 +32,10 @@ time bound ``T_k``, eq. (D) for the set ``D_k`` and Proposition 1 / eq. (D3) for
 Quadrature.  With ``s = V^(1/mu)`` the integrand becomes ``mu / D(s)``,
 ``D(s) = a1 s^2 + a2 - a3 s^(1-mu)``; with ``u = V^(-1/mu)`` it becomes ``mu / g(u)``,
 ``g(u) = a1 + a2 u^2 - a3 u^(mu+1)`` on the finite interval ``u in (0, 1]`` (``V >= 1``).
-Near the root ``s*`` (``u* = 1/s*``) both are written without cancellation, using
-``a3 s*^(1-mu) = a1 s*^2 + a2`` and ``t = s/s*``::
-
-    D = a1 s*^2 t^2 (1 - t^(-1-mu)) + a2 (1 - t^(1-mu)),               t > 1,
-    g = a1 (1 - t^(mu+1)) + a2 u*^2 t^2 (1 - t^(mu-1)),  t = u/u* < 1,
-
-so that targets close to ``V*`` keep full relative accuracy (apart from the inherent
-conditioning ``~ eps * V*/(V_t - V*)``).
+Near the target the integrand has a log-like near-singularity (``f(V*) = 0``); the
+quadrature is split geometrically in the distance to the root.  The relative accuracy is
+about 1e-12 for ``V_t >= 1.0001 V*``; closer to ``V*`` the problem itself is
+ill-conditioned (relative error ``~ 1e-16 V*/(V_t - V*)`` from rounding ``V*``).
 
 All functions are pure functions of floats; invalid arguments raise :class:`ValueError`.
 """
@@ -351,30 +347,16 @@ def ultimate_bound(alpha: float, beta: float, mu: float, a3: float) -> float:
     return _root_s(a1, a2, mu, a3) ** mu
 
 
-def _denominators(a1: float, a2: float, mu: float, a3: float, s_star: float):
-    """``D(s)`` (``V = s^mu``) and ``g(u)`` (``V = u^-mu``), cancellation-free near the root."""
-    if a3 <= 0.0:
-
-        def D(s: float) -> float:
-            if s <= 0.0:
-                return a2 if a3 == 0.0 else math.inf
-            return a1 * s * s + a2 - a3 * s ** (1.0 - mu)
-
-        def g(u: float) -> float:
-            return a1 + a2 * u * u - a3 * u ** (mu + 1.0)
-
-        return D, g
-    u_star = 1.0 / s_star
+def _denominators(a1: float, a2: float, mu: float, a3: float):
+    """``D(s) = f(s^mu) s^(1-mu)`` (``V = s^mu``) and ``g(u) = u^2 D(1/u)`` (``V = u^-mu``)."""
 
     def D(s: float) -> float:
-        lt = math.log1p((s - s_star) / s_star)
-        return -a1 * s * s * math.expm1(-(mu + 1.0) * lt) - a2 * math.expm1((1.0 - mu) * lt)
+        if s <= 0.0:  # reached only for a3 <= 0 (the limit s -> 0+)
+            return a2 if a3 == 0.0 else math.inf
+        return a1 * s * s + a2 - a3 * s ** (1.0 - mu)
 
     def g(u: float) -> float:
-        if u <= 0.0:
-            return a1
-        lt = math.log1p((u - u_star) / u_star) if u > 0.5 * u_star else math.log(u / u_star)
-        return -a1 * math.expm1((mu + 1.0) * lt) - a2 * u * u * math.expm1((mu - 1.0) * lt)
+        return a1 + a2 * u * u - a3 * u ** (mu + 1.0)
 
     return D, g
 
@@ -416,7 +398,7 @@ def _integral(
     target) or, for ``a3 < 0``, around ``s_c = (|a3|/a2)^(1/(mu-1))`` (where the ``a3`` term
     takes over near ``V = 0``).
     """
-    D, g = _denominators(a1, a2, mu, a3, s_star)
+    D, g = _denominators(a1, a2, mu, a3)
     total = 0.0
     if lo < 1.0:  # V in [lo, min(hi, 1)]  <->  s in [lo^(1/mu), min(hi,1)^(1/mu)]
         s_lo, s_hi = lo ** (1.0 / mu), min(hi, 1.0) ** (1.0 / mu)
@@ -439,9 +421,10 @@ def _integral(
 
 
 def _level(name: str, value: float, allow_inf: bool = False) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    x = float(value)
+    try:
+        x = float(value) if not isinstance(value, bool) else math.nan
+    except (TypeError, ValueError):
+        x = math.nan
     if math.isnan(x) or (math.isinf(x) and not (allow_inf and x > 0)) or x < 0.0:
         raise ValueError(f"{name} must be a finite level >= 0, got {value!r}")
     return x
