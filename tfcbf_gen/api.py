@@ -253,8 +253,10 @@ def run_c(design: barrier.Design, delta, out: Path):
 
 def compare_data(spec, qp: str = "tiny") -> dict:
     """Python (``qp``) vs C (exact QP) closed loops with the same delta: max deviations."""
-    import numpy as np
+    import math
     import tempfile
+
+    import numpy as np
     spec = _spec(spec)
     design = barrier.build(spec)
     d = deltas(design, "tiny")
@@ -262,14 +264,20 @@ def compare_data(spec, qp: str = "tiny") -> dict:
     py = run(design, {k: v.value for k, v in d.items()}, qp)
     with tempfile.TemporaryDirectory() as tmp:
         c = run_c(design, d, Path(tmp) / "c.csv")
+
+    def worst(diff) -> float:  # a NaN on either side is an infinite deviation, not none
+        diff = np.abs(diff)
+        return math.inf if np.isnan(diff).any() else float(np.max(diff, initial=0.0))
+
     err = {"x": 0.0, "u": 0.0, "H": 0.0}
     for a in spec.agents:
         n = a.name
-        err["x"] = max(err["x"], float(np.max(np.abs(py.x[n] - c.block(n, "x")))))
-        err["u"] = max(err["u"], float(np.max(np.abs(py.u[n] - c.block(n, "u")))))
+        err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
+        err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
         hp, hc = py.H[n], c.column(f"{n}.H")
         both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
-        err["H"] = max(err["H"], float(np.max(np.where(both_inf, 0.0, np.abs(hp - hc)))))
+        with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
+            err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))
     return {"max_abs_state_error": err["x"], "max_abs_input_error": err["u"],
             "max_abs_H_error": err["H"], "qp": qp, "samples": int(len(py.t)),
             "tolerance": TOLERANCE[qp], "passed": err["x"] <= TOLERANCE[qp]}
@@ -298,6 +306,8 @@ def generate_command(spec_path, out, check: bool) -> int:
     spec = _spec(spec_path)
     design = barrier.build(spec)
     target = Path(out) if out else Path("generated") / spec.name
+    if target.exists() and not target.is_dir():
+        raise TfcbfError(f"{target} exists and is not a directory; give a folder for the C files")
     files = codegen.generate_files(design, deltas(design))
     if check:
         diff = codegen.diff_folder(files, target)

@@ -43,7 +43,7 @@ softmax weights).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import casadi as ca
 import numpy as np
@@ -254,7 +254,18 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
     where = f"agents[{agent.index}].task"
     terms = lower(agent)
     if tstar_override:
-        terms = tuple(_with_tstar(t, tstar_override.get(i), agent) for i, t in enumerate(terms))
+        # the parts of an until share one t* (theory.md §2): moving one F[t*,t*] psi2 term
+        # moves every psi2 term and the end of G[0,t*] psi1 of that operator
+        until: dict[int, float] = {}
+        for i, t in enumerate(terms):
+            if t.role == "U:right" and tstar_override.get(i) is not None:
+                until.setdefault(t.operator, tstar_override[i])
+        terms = tuple(
+            replace(t, deactivation=until[t.operator])
+            if t.role == "U:left" and t.operator in until
+            else _with_tstar(t, until.get(t.operator) if t.role == "U:right"
+                             else tstar_override.get(i), agent)
+            for i, t in enumerate(terms))
     backend = CasadiBackend(agent.barrier.smoothing)
     exprs = [predicate_expr(t.predicate, agent.barrier.predicate_form) for t in terms]
     hs = [evaluate(e, backend, lookup) for e in exprs]

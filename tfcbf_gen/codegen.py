@@ -28,6 +28,7 @@ import numpy as np
 from . import __version__
 from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design
+from .errors import TfcbfError
 from .models import dynamics_function
 from .sim import plant_function
 
@@ -208,22 +209,31 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
 def write_folder(files: dict[str, bytes], out: Path) -> None:
     """Replace ``out`` by exactly ``files``, atomically (build beside it, then swap)."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    if out.exists() and not out.is_dir():
+        raise TfcbfError(f"{out} exists and is not a directory; give a folder for the C files")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
+    except OSError as exc:
+        raise TfcbfError(f"cannot create {out}: {exc.strerror or exc}") from None
+    old = None
     try:
         for rel, data in files.items():
             (tmp / rel).write_bytes(data)
-        old = None
         if out.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
             os.rmdir(old)
             os.replace(out, old)
         os.replace(tmp, out)
-        if old is not None:
-            shutil.rmtree(old)
-    except BaseException:
+    except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
+        if old is not None and old.exists() and not out.exists():
+            os.replace(old, out)  # put the previous folder back
+        if isinstance(exc, OSError):
+            raise TfcbfError(f"cannot write {out}: {exc.strerror or exc}") from None
         raise
+    if old is not None:
+        shutil.rmtree(old)
 
 
 def diff_folder(files: dict[str, bytes], out: Path, max_lines: int = 200) -> list[str]:

@@ -1,9 +1,10 @@
 /*
  * tfcbf_qp.h - exact solver for the per-agent QP of a TFCBF controller.
  *
- * Problem (theory.md section 6.2; the paper's "QP based formulation" of
- * Sharifi & Dimarogonas has q_i = 1, p = 1 and no input bounds; here p is the
- * spec's slack_weight). With z = (u, eps), u in R^m:
+ * Problem (theory.md section 6.2). The paper's QP (Sharifi & Dimarogonas,
+ * Section III, subsection "QP based formulation": min 1/2 z'z) is the case
+ * q_i = 1, p = 1, no input bounds; here p is the spec's slack_weight, which
+ * must be large (theory.md section 6.3). With z = (u, eps), u in R^m:
  *
  *     min_{u, eps}  1/2 sum_i q_i (u_i - unom_i)^2 + 1/2 p eps^2
  *     s.t.          a.u + eps >= c,   lb_i <= u_i <= ub_i,   eps >= 0
@@ -37,7 +38,10 @@
  * recomputed from scratch on each segment (no drift). The first segment with
  * phi(hi) >= c (the last one has hi = +inf) brackets the root, and
  * lam = (c - base) / slope, clamped to [lo, hi] against rounding. Cost
- * O(m^2) for the m <= ~6 of a robot; no division by a value that can be 0.
+ * O(m^2) for the m <= ~6 of a robot. Divisions are only by a_i != 0, q_i > 0,
+ * p > 0 and slope >= 1/p > 0; an overflow (e.g. c p > DBL_MAX) is reported as
+ * TFCBF_ERR_NUMERIC. Results in the subnormal range (e.g. c ~ 1e-300) lose
+ * relative precision, as any computation there does.
  * Without bounds and unom = 0 this is lam = max(0, c) / (sum a_i^2/q_i + 1/p);
  * a = 0 gives lam = c p.
  *

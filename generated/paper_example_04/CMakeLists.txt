@@ -3,13 +3,16 @@
 cmake_minimum_required(VERSION 3.13)
 project(paper_example_04 C)
 
+# C_EXTENSIONS OFF: -std=c99, not gnu99 (gnu modes let gcc contract a*b+c into an FMA,
+# which breaks the bit-for-bit agreement with the Python reference; see tfcbf_qp.h).
 set(TFCBF_STRICT_FLAGS -Wall -Wextra -Wpedantic -Wconversion -Wshadow)
 # CasADi-generated files: unused-parameter and conversion warnings are CasADi's style.
 set(TFCBF_CASADI_FLAGS -Wall -Wextra -Wno-unused-parameter)
 
 add_library(paper_example_04_controller STATIC
     paper_example_04.c tfcbf_step.c tfcbf_qp.c tfcbf_status.c paper_example_04_fns.c)
-set_target_properties(paper_example_04_controller PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+set_target_properties(paper_example_04_controller PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON
+    C_EXTENSIONS OFF)
 target_include_directories(paper_example_04_controller PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 set_source_files_properties(paper_example_04_fns.c PROPERTIES COMPILE_OPTIONS "${TFCBF_CASADI_FLAGS}")
 set_source_files_properties(paper_example_04.c tfcbf_step.c tfcbf_qp.c tfcbf_status.c
@@ -20,7 +23,8 @@ if(TFCBF_LIBM)
 endif()
 
 add_library(paper_example_04_sim STATIC paper_example_04_team.c paper_example_04_plant.c)
-set_target_properties(paper_example_04_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON)
+set_target_properties(paper_example_04_sim PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON
+    C_EXTENSIONS OFF)
 target_link_libraries(paper_example_04_sim PUBLIC paper_example_04_controller)
 set_source_files_properties(paper_example_04_plant.c PROPERTIES COMPILE_OPTIONS "${TFCBF_CASADI_FLAGS}")
 set_source_files_properties(paper_example_04_team.c PROPERTIES COMPILE_OPTIONS "${TFCBF_STRICT_FLAGS}")

@@ -8,7 +8,8 @@
  *   only does float (Cortex-M4F). Runtime code never writes a bare floating
  *   literal or calls a double libm function directly; it uses
  *     TFCBF_R(1.0)        the literal in the real type (1.0 or 1.0f); the
- *                         argument must be a floating literal with a '.'
+ *                         argument must be a floating literal (with '.' or
+ *                         an exponent), since the float build appends 'f'
  *     TFCBF_SQRT(x) ...   sqrt/sqrtf, fabs/fabsf, pow/powf, exp/expf, log/logf
  *     TFCBF_INF           +infinity in the real type (HUGE_VAL / HUGE_VALF)
  *     TFCBF_ISFINITE(x)   C99 type-generic isfinite

@@ -1,0 +1,188 @@
+"""C build helpers shared by the tests: find a compiler, the warning flags, build objects
+and shared libraries from the package's C runtime.
+
+A missing compiler is an error (``CompilerNotFound``), never a skip: the C side is part of
+the product, so a machine that cannot build it cannot pass the suite.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+RUNTIME_DIR = ROOT / "tfcbf_gen" / "runtime"
+
+# The flags every runtime/generated C file must compile cleanly with.
+WARNING_FLAGS = [
+    "-std=c99",
+    "-Wall",
+    "-Wextra",
+    "-Wpedantic",
+    "-Werror",
+    "-Wconversion",
+    "-Wshadow",
+    "-Wdouble-promotion",
+]
+
+# Compilers tried, in order; $CC first when set.
+_CANDIDATES = ("gcc", "clang", "cc")
+
+
+class CompilerNotFound(RuntimeError):
+    pass
+
+
+class BuildError(RuntimeError):
+    pass
+
+
+def find_cc() -> str:
+    """Path of the C compiler to use ($CC, else gcc, clang, cc); raises CompilerNotFound."""
+    names = ([os.environ["CC"]] if os.environ.get("CC") else []) + list(_CANDIDATES)
+    for name in names:
+        path = shutil.which(name)
+        if path:
+            return path
+    raise CompilerNotFound(
+        f"no C compiler found (tried {', '.join(names)}); install gcc or clang — "
+        "the C tests cannot run without one")
+
+
+def all_compilers() -> list[str]:
+    """Every distinct compiler among gcc/clang found on PATH (at least one, else raises)."""
+    found = []
+    for name in ("gcc", "clang"):
+        path = shutil.which(name)
+        if path and path not in found:
+            found.append(path)
+    if not found:
+        found.append(find_cc())
+    return found
+
+
+def find_tool(name: str) -> str:
+    path = shutil.which(name)
+    if not path:
+        raise CompilerNotFound(f"required tool {name!r} not found on PATH")
+    return path
+
+
+def _run(cmd: list[str]) -> None:
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise BuildError(f"command failed ({proc.returncode}): {' '.join(cmd)}\n"
+                         f"{proc.stdout}{proc.stderr}")
+    if proc.stderr.strip():  # warnings are errors here, but be explicit about any output
+        raise BuildError(f"compiler wrote diagnostics: {' '.join(cmd)}\n{proc.stderr}")
+
+
+def _flags(defines, include_dirs, opt, extra) -> list[str]:
+    flags = list(WARNING_FLAGS) + [opt]
+    flags += [f"-D{d}" for d in defines]
+    flags += [f"-I{d}" for d in [RUNTIME_DIR, *include_dirs]]
+    return flags + list(extra)
+
+
+def compile_object(source: Path, out: Path, *, cc: str | None = None, defines=(),
+                   include_dirs=(), opt: str = "-O2", extra=()) -> Path:
+    """Compile one C file to an object file with the warning flags."""
+    cc = cc or find_cc()
+    _run([cc, *_flags(defines, include_dirs, opt, extra), "-c", str(source), "-o", str(out)])
+    return out
+
+
+def build_shared(sources, out: Path, *, cc: str | None = None, defines=(), include_dirs=(),
+                 opt: str = "-O2", extra=()) -> Path:
+    """Build a shared library from C sources with the warning flags, -fPIC -shared."""
+    cc = cc or find_cc()
+    cmd = [cc, *_flags(defines, include_dirs, opt, extra), "-fPIC", "-shared",
+           *[str(s) for s in sources], "-o", str(out), "-lm"]
+    _run(cmd)
+    return out
+
+
+def undefined_symbols(obj: Path) -> list[str]:
+    """Undefined symbols of an object file (``nm -u``)."""
+    proc = subprocess.run([find_tool("nm"), "-u", str(obj)], capture_output=True, text=True,
+                          check=True)
+    return [line.split()[-1] for line in proc.stdout.splitlines() if line.strip()]
+
+
+def runtime_sources(*names: str) -> list[Path]:
+    return [RUNTIME_DIR / n for n in names]
+
+
+# ------------------------------------------------------------------ generated folders
+
+# Flags of the generated folders (the Makefile's STRICT and CASADI_FLAGS, plus -Werror).
+STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion",
+                "-Wshadow"]
+CASADI_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter", "-Werror"]
+
+
+def require_compiler(name: str) -> str:
+    """Path of the compiler ``name`` (gcc, clang); raises CompilerNotFound with the command
+    that installs it.  The generated C must build with every supported compiler."""
+    path = shutil.which(name)
+    if not path:
+        raise CompilerNotFound(
+            f"{name} not found on PATH: the generated C is tested with both gcc and clang; "
+            f"install it with `apt-get install -y {name}` (this is a failure, not a skip)")
+    return path
+
+
+def run(cmd, *, cwd=None, env=None, quiet: bool = True) -> subprocess.CompletedProcess:
+    """Run a build command; raises BuildError on failure (or, if ``quiet``, on any stderr)."""
+    proc = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, cwd=cwd,
+                          env=env)
+    if proc.returncode != 0 or (quiet and proc.stderr.strip()):
+        raise BuildError(f"command failed ({proc.returncode}): {' '.join(map(str, cmd))}\n"
+                         f"{proc.stdout}{proc.stderr}")
+    return proc
+
+
+def generated_sources(folder: Path, name: str) -> dict[str, list[Path]]:
+    """The C files of a generated folder by role: ``controller`` (what firmware links),
+    ``sim`` (team + plant) and which of them are CasADi's (``casadi``)."""
+    folder = Path(folder)
+    return {"controller": [folder / f"{name}.c", folder / "tfcbf_step.c",
+                           folder / "tfcbf_qp.c", folder / "tfcbf_status.c",
+                           folder / f"{name}_fns.c"],
+            "sim": [folder / f"{name}_team.c", folder / f"{name}_plant.c"],
+            "casadi": [folder / f"{name}_fns.c", folder / f"{name}_plant.c"]}
+
+
+def compile_generated(folder: Path, name: str, out_dir: Path, *, cc: str, sources=None,
+                      opt: str = "-O2", extra=(), tag: str = "") -> dict[str, Path]:
+    """Compile C files of a generated folder (default: all) to objects in ``out_dir``, each
+    with the flags of its kind (CASADI_FLAGS for CasADi's files, STRICT_FLAGS otherwise) and
+    only the folder itself on the include path.  Returns file name -> object."""
+    roles = generated_sources(folder, name)
+    if sources is None:
+        sources = roles["controller"] + roles["sim"]
+    casadi = {p.name for p in roles["casadi"]}
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    objects = {}
+    for src in sources:
+        src = Path(src)
+        flags = CASADI_FLAGS if src.name in casadi else STRICT_FLAGS
+        obj = out_dir / f"{src.stem}{tag}.o"
+        run([cc, *flags, opt, *extra, f"-I{folder}", "-c", src, "-o", obj])
+        objects[src.name] = obj
+    return objects
+
+
+def defined_symbols(obj: Path, *, external_only: bool = True) -> list[tuple[str, str]]:
+    """``(type, name)`` of the symbols an object defines (``nm --defined-only``)."""
+    cmd = [find_tool("nm"), "--defined-only"] + (["-g"] if external_only else []) + [str(obj)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    out = []
+    for line in proc.stdout.splitlines():
+        parts = line.split()
+        if len(parts) >= 3:
+            out.append((parts[-2], parts[-1]))
+    return out
