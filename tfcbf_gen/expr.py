@@ -105,8 +105,8 @@ def _a_name(node: Name, scope: Scope) -> Info:
     if node.name in scope.variables:
         return Info(scope.variables[node.name], Curvature.AFFINE, frozenset())
     if node.name in scope.constants:
-        return Info(int(np.size(scope.constants[node.name])) if np.ndim(
-            scope.constants[node.name]) else 0, Curvature.CONST, frozenset())
+        value = np.asarray(scope.constants[node.name])
+        return Info(value.size if value.ndim else 0, Curvature.CONST, frozenset())
     if node.name in scope.agents:
         outputs = ", ".join(f"{node.name}.{o}" for o in sorted(scope.agents[node.name]))
         raise scope.error(node, f"'{node.name}' is an agent; use one of its outputs: {outputs}")

@@ -324,8 +324,11 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
         elif key == "c_tilde":
             values[key] = _positive(v, w, strict=False)
         elif key == "delta":
-            values[key] = None if v == "auto" else _positive(
-                v, w, strict=False) if not isinstance(v, str) else _choice(v, w, ("auto",))
+            if isinstance(v, str):
+                _choice(v, w, ("auto",))
+                values[key] = None
+            else:
+                values[key] = _positive(v, w, strict=False)
         elif key == "input_weight":
             if isinstance(v, list):
                 ws = _numbers(v, w)
