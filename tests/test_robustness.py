@@ -352,3 +352,26 @@ def test_matches_a_naive_implementation_on_random_trajectories(seed):
     assert [o.robustness for o in r.operators] == pytest.approx(expected, rel=1e-12, abs=1e-12)
     assert r.robustness == pytest.approx(min(expected), rel=1e-12, abs=1e-12)
     assert r.satisfied == (min(expected) >= 0)
+
+
+# ------------------------------------------------- regressions: per-sample scalars vs constants
+
+
+def test_norm_of_a_scalar_component_is_per_sample():
+    """norm(a.x[0]) is |x_0(t_i)| at each sample, not a norm over all samples."""
+    spec = make_spec({"a": "G[0,4](norm(a.x[0]) <= 3)"}, horizon=4.0)
+    t = np.arange(5.0)
+    traj = make_trajectory(spec, t, {"a": line(t)})  # x_0 = t
+    r = robustness(spec, traj)["a"]
+    assert r.robustness == pytest.approx(3.0 - 4.0)  # worst sample t = 4: 3 - |4|
+
+
+def test_constant_vector_times_scalar_state_broadcasts_per_sample():
+    """g1 * a.x[0] (a constant vector scaled by a per-sample scalar) passes the curvature
+    check, so the monitor must evaluate it too."""
+    spec = make_spec({"a": "F[0,4](norm(g1 * a.x[0] - a.p) <= 1)"}, constants="g1 = [2.0, 0.0]",
+                     horizon=4.0)
+    t = np.arange(5.0)
+    traj = make_trajectory(spec, t, {"a": line(t)})  # p = (t, 0): g1 x0 - p = (t, 0)
+    r = robustness(spec, traj)["a"]
+    assert r.robustness == pytest.approx(1.0)  # best sample t = 0: 1 - 0

@@ -259,12 +259,12 @@ _ANALYSE: dict[type, Callable[[Expr, Scope], Info]] = {
 
 
 def _const_value(node: Expr, scope: Scope) -> np.ndarray:
-    return np.asarray(evaluate(node, NUMPY, lambda n: np.asarray(scope.constants[n.name],
-                                                                 dtype=float)), dtype=float)
+    """The value of a constant expression: a 1-D array of its components."""
+    return evaluate(node, NUMPY, lambda n: NUMPY.constant(scope.constants[n.name])).ravel()
 
 
 def _const_scalar(node: Expr, scope: Scope) -> float:
-    return float(_const_value(node, scope))
+    return _const_value(node, scope).item()
 
 
 # ----------------------------------------------------------------------------- evaluation
@@ -280,22 +280,38 @@ class Backend:
 
 
 class NumpyBackend(Backend):
-    """Arrays whose last axis holds vector components; leading axes are samples."""
+    """2-D arrays: one row per sample (or a single row for a constant), one column per
+    vector component (a scalar has one column), so that constants, per-sample scalars and
+    per-sample vectors broadcast against each other without ambiguity."""
+
+    @staticmethod
+    def constant(value) -> np.ndarray:
+        """A constant (float or 1-D vector) as a single row."""
+        return np.asarray(value, dtype=float).reshape(1, -1)
+
+    @staticmethod
+    def samples(columns) -> np.ndarray:
+        """Per-sample values, (N,) for a scalar or (N, n) for a vector, as rows."""
+        a = np.asarray(columns, dtype=float)
+        return a.reshape(a.shape[0], -1)
+
+    def num(self, v):
+        return np.full((1, 1), float(v))
 
     def vector(self, items):
-        return np.stack(np.broadcast_arrays(*[np.asarray(i, dtype=float) for i in items]), axis=-1)
+        return np.concatenate(np.broadcast_arrays(*items), axis=1)
 
     def index(self, v, i):
-        return np.asarray(v)[..., i]
+        return v[:, i:i + 1]
 
     def call(self, name, args):
-        a = [np.asarray(x, dtype=float) for x in args]
+        a = args
         if name == "norm":
-            return np.sqrt(np.sum(a[0] ** 2, axis=-1)) if a[0].ndim else np.abs(a[0])
+            return np.sqrt(np.sum(a[0] ** 2, axis=1, keepdims=True))
         if name == "sumsq":
-            return np.sum(a[0] ** 2, axis=-1) if a[0].ndim else a[0] ** 2
+            return np.sum(a[0] ** 2, axis=1, keepdims=True)
         if name == "dot":
-            return np.sum(a[0] * a[1], axis=-1)
+            return np.sum(a[0] * a[1], axis=1, keepdims=True)
         return {"sqrt": np.sqrt, "exp": np.exp, "log": np.log, "sin": np.sin,
                 "cos": np.cos}[name](a[0])
 

@@ -160,9 +160,9 @@ def predicate_robustness(pred: Predicate, s: _Samples) -> np.ndarray:
     """``rho_nu(t_i)`` for every sample: ``rhs - lhs`` (``<=``) or ``lhs - rhs`` (``>=``)."""
     lookup = _lookup(s)
     with np.errstate(all="ignore"):
-        lhs = np.asarray(evaluate(pred.lhs, NUMPY, lookup), dtype=float)
-        rhs = np.asarray(evaluate(pred.rhs, NUMPY, lookup), dtype=float)
-        rho = rhs - lhs if pred.op == "<=" else lhs - rhs
+        lhs = evaluate(pred.lhs, NUMPY, lookup)
+        rhs = evaluate(pred.rhs, NUMPY, lookup)
+        rho = (rhs - lhs if pred.op == "<=" else lhs - rhs)[:, 0]
     return np.broadcast_to(rho, s.t.shape).astype(float)
 
 
@@ -174,10 +174,10 @@ def psi_robustness(psi: Psi, s: _Samples) -> np.ndarray:
 def _lookup(s: _Samples) -> Callable:
     def lookup(node):
         if isinstance(node, Name):
-            return s.constants[node.name]
+            return NUMPY.constant(s.constants[node.name])
         x = s.states[node.agent]
         idx = s.spec.agent(node.agent).model.output_indices(node.output)
-        return x[:, idx[0]] if len(idx) == 1 else x[:, list(idx)]
+        return NUMPY.samples(x[:, list(idx)])
     return lookup
 
 
