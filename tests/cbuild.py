@@ -186,3 +186,27 @@ def defined_symbols(obj: Path, *, external_only: bool = True) -> list[tuple[str,
         if len(parts) >= 3:
             out.append((parts[-2], parts[-1]))
     return out
+
+
+_CACHE_DIR: Path | None = None
+
+
+def tfcbf_cache_dir() -> Path:
+    """One ``TFCBF_CACHE`` (delta estimates, harness builds) per test run, shared by the test
+    files and the CLI subprocesses they start, removed at exit: the suite neither reads nor
+    fills the user's ~/.cache/tfcbf_gen."""
+    global _CACHE_DIR
+    if _CACHE_DIR is None:
+        import atexit
+        import tempfile
+        _CACHE_DIR = Path(tempfile.mkdtemp(prefix="tfcbf-test-cache-"))
+        atexit.register(shutil.rmtree, _CACHE_DIR, True)
+    return _CACHE_DIR
+
+
+def tfcbf_env(**extra: str) -> dict[str, str]:
+    """Environment for CLI subprocesses: the test cache, no TFCBF_DEBUG (tracebacks off)."""
+    env = {k: v for k, v in os.environ.items() if k != "TFCBF_DEBUG"}
+    env["TFCBF_CACHE"] = str(tfcbf_cache_dir())
+    env.update(extra)
+    return env
