@@ -1,0 +1,688 @@
+#!/usr/bin/env python3
+"""Benchmark of the paper example (specs/paper_example.toml): Python and C closed loops,
+the generated C step functions, the exact QP and the same QP through OSQP.
+
+    python3 benchmarks/bench.py [--quick] [--json out.json] [--build DIR]
+
+Everything is measured in one run and printed as one table (see benchmarks/README.md).
+Wall-clock numbers are medians over repetitions; the machine is shared and noisy, so
+compare the ratios (measured in the same run) and the callgrind instruction counts
+(deterministic) rather than absolute times across runs.  Build products and recorded
+inputs go to benchmarks/build/.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import platform
+import re
+import shutil
+import statistics
+import struct
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from tfcbf_gen import api, codegen, sim  # noqa: E402
+from tfcbf_gen.controller import Controller  # noqa: E402
+from tfcbf_gen.qp import OsqpQP, QPError, solve_tiny  # noqa: E402
+
+HERE = ROOT / "benchmarks"
+CSRC = HERE / "c"
+BUILD = HERE / "build"
+SPEC = ROOT / "specs" / "paper_example.toml"
+CHECKED_IN = ROOT / "generated" / "paper_example"
+
+N_SAMPLES = 1000     # recorded states/times (and QP instances) per agent
+N_CALLGRIND = 1000   # calls per callgrind run
+CFLAGS = ["-O2", "-std=c99"]  # the generated Makefile's -O2; c99: no FMA contraction
+
+PROFILES = {
+    #               Python runs  C runs  C batches  Python passes  OSQP-C batches
+    "full": dict(py_runs=3, c_runs=5, c_batches=1000, py_passes=10, osqp_batches=50),
+    "quick": dict(py_runs=1, c_runs=3, c_batches=30, py_passes=1, osqp_batches=5),
+}
+
+# OSQP settings.  Python: tfcbf_gen.qp.OsqpQP's defaults (the reference the tool uses).
+# Embedded: codegen cannot polish (polishing is compiled out of the embedded build), so the
+# "tight" build has the Python tolerances without polishing, the "loose" one OSQP-typical
+# embedded settings.  Every other setting is OSQP's default (adaptive rho every 50
+# iterations, 10 scaling iterations, termination checked every 25 iterations).
+OSQP_PYTHON = dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=50_000, polishing=True,
+                   polish_refine_iter=20, warm_starting=True)
+OSQP_EMBEDDED = {
+    "tight": dict(eps_abs=1e-10, eps_rel=1e-10, max_iter=50_000, polishing=False,
+                  warm_starting=True),
+    "loose": dict(eps_abs=1e-5, eps_rel=1e-5, max_iter=4000, polishing=False,
+                  warm_starting=True),
+}
+
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def median(xs) -> float:
+    return float(statistics.median(xs))
+
+
+def run(cmd, **kw) -> subprocess.CompletedProcess:
+    proc = subprocess.run([str(c) for c in cmd], capture_output=True, text=True, **kw)
+    if proc.returncode != 0:
+        raise RuntimeError(f"command failed ({proc.returncode}): {' '.join(map(str, cmd))}\n"
+                           f"{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
+    return proc
+
+
+def machine() -> dict:
+    model = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except AttributeError:
+        usable = os.cpu_count()
+    cc = shutil.which("gcc") or shutil.which("cc")
+    cc_version = run([cc, "--version"]).stdout.splitlines()[0] if cc else "none"
+    import casadi
+    import osqp
+    return {"cpu": model, "logical_cores": os.cpu_count(), "usable_cores": usable,
+            "platform": platform.platform(), "python": platform.python_version(),
+            "numpy": np.__version__, "casadi": casadi.__version__, "osqp": osqp.__version__,
+            "cc": cc_version}
+
+
+def parse_lines(text: str, kind: str) -> dict[str, dict[str, float]]:
+    """``kind name k=v k=v ...`` lines of the C programs -> {name: {k: v}}."""
+    out = {}
+    for line in text.splitlines():
+        parts = line.split()
+        if len(parts) >= 2 and parts[0] == kind:
+            out[parts[1]] = {k: float(v) for k, v in (p.split("=", 1) for p in parts[2:])}
+    return out
+
+
+# ------------------------------------------------------------------------ recording
+
+
+class _Recorder(Controller):
+    """A Controller that records every step's inputs and outputs and its QP data."""
+
+    instances: list = []
+
+    def __init__(self, *args, **kw):
+        super().__init__(*args, **kw)
+        _Recorder.instances.append(self)
+        self.records = []  # (t, xbar, u, eps, H, qp) with qp = (a, c) or None
+        self._qp = None
+        inner = self.qp.solve
+
+        def solve(a, c, q, p, lb, ub, unom=None):
+            self._qp = (list(a), float(c))
+            return inner(a, c, q, p, lb, ub, unom)
+
+        self.qp.solve = solve
+
+    def step(self, xbar, t):
+        self._qp = None
+        r = super().step(xbar, t)
+        self.records.append((float(t), np.array(xbar, dtype=float), np.array(r.u, dtype=float),
+                             float(r.eps), float(r.H), self._qp))
+        return r
+
+
+def record(design, delta: dict[str, float]):
+    """One Python closed loop (exact QP) with recording controllers; returns
+    (trajectory, recorders in agent order)."""
+    _Recorder.instances = []
+    saved = sim.Controller
+    sim.Controller = _Recorder
+    try:
+        traj = sim.simulate(design, delta, "tiny")
+    finally:
+        sim.Controller = saved
+    recs = list(_Recorder.instances)
+    _Recorder.instances = []
+    return traj, recs
+
+
+def sample_indices(total: int, n: int) -> np.ndarray:
+    return np.unique(np.linspace(0, total - 1, min(n, total)).round().astype(int))
+
+
+def write_inputs(path: Path, recs, idx) -> dict:
+    """The binary input file of benchmarks/c/bench_data.h; returns the per-agent samples
+    as Python data (steps, QP instances with their exact solutions)."""
+    data = {"agents": []}
+    blob = [struct.pack("<qq", 0x31424354, len(recs))]
+    for ctrl in recs:
+        m, nbar = ctrl.m, ctrl.barrier.nbar
+        steps = [ctrl.records[i] for i in idx]
+        qps = []
+        for (t, xbar, u, eps, H, qp) in steps:
+            if qp is None:
+                continue  # no active term: no QP at this sample
+            a, c = qp
+            sol = solve_tiny(a, c, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub)
+            qps.append((a, c, sol))
+        blob.append(struct.pack("<qqqq", nbar, m, len(steps), len(qps)))
+        consts = list(ctrl.q) + [ctrl.p] + list(ctrl.lb) + list(ctrl.ub)
+        rows = [np.array(consts, dtype=float)]
+        for (t, xbar, u, eps, H, qp) in steps:
+            rows.append(np.concatenate([[t], xbar, u, [eps, H]]))
+        for a, c, sol in qps:
+            rows.append(np.concatenate([a, [c], sol.u, [sol.eps, sol.lam]]))
+        blob.append(np.concatenate(rows).astype("<f8").tobytes())
+        data["agents"].append({"name": ctrl.barrier.agent.name, "m": m, "steps": steps,
+                               "qps": qps, "ctrl": ctrl})
+    path.write_bytes(b"".join(blob))
+    return data
+
+
+# ---------------------------------------------------------------------- Python side
+
+
+def time_python_runs(design, delta, qp: str, runs: int) -> list[float]:
+    secs = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        sim.simulate(design, delta, qp)
+        secs.append(time.perf_counter() - t0)
+    return secs
+
+
+def time_python_steps(design, delta, data, passes: int) -> dict[str, float]:
+    """Controller.step (exact QP) alone on the recorded inputs: median us per call."""
+    out = {}
+    for ab, ag in zip(design.agents, data["agents"]):
+        ctrl = Controller(ab, delta[ab.agent.name], "tiny")
+        steps = [(xbar, t) for (t, xbar, *_rest) in ag["steps"]]
+        for xbar, t in steps[:50]:
+            ctrl.step(xbar, t)  # warm-up
+        per = []
+        for _ in range(passes):
+            t0 = time.perf_counter()
+            for xbar, t in steps:
+                ctrl.step(xbar, t)
+            per.append((time.perf_counter() - t0) / len(steps) * 1e6)
+        out[ag["name"]] = median(per)
+    return out
+
+
+def time_python_qp(data, passes: int) -> dict:
+    """solve_tiny and OsqpQP (warm-started, instances in trajectory order) per solve."""
+    tiny, osqp_us, iters, err_u, err_eps, failed = {}, {}, [], 0.0, 0.0, 0
+    for ag in data["agents"]:
+        ctrl, qps = ag["ctrl"], ag["qps"]
+        q, p, lb, ub = ctrl.q, ctrl.p, ctrl.lb, ctrl.ub
+        per = []
+        for _ in range(passes):
+            t0 = time.perf_counter()
+            for a, c, _sol in qps:
+                solve_tiny(a, c, q, p, lb, ub)
+            per.append((time.perf_counter() - t0) / len(qps) * 1e6)
+        tiny[ag["name"]] = median(per)
+        solver = OsqpQP(ctrl.m, **OSQP_PYTHON)
+        for a, c, sol in qps:  # first pass: setup, accuracy and iterations
+            try:
+                got = solver.solve(a, c, q, p, lb, ub)
+            except QPError:  # not solved: OsqpQP raises; count it, keep going
+                failed += 1
+                continue
+            finally:
+                iters.append(solver.info.iter)
+            err_u = max(err_u, float(np.max(np.abs(got.u - sol.u))))
+            err_eps = max(err_eps, abs(got.eps - sol.eps))
+        per = []
+        for _ in range(passes):
+            t0 = time.perf_counter()
+            for a, c, _sol in qps:
+                try:
+                    solver.solve(a, c, q, p, lb, ub)
+                except QPError:
+                    pass
+            per.append((time.perf_counter() - t0) / len(qps) * 1e6)
+        osqp_us[ag["name"]] = median(per)
+    return {"tiny_us": tiny, "osqp_us": osqp_us, "osqp_mean_iter": float(np.mean(iters)),
+            "osqp_max_iter": int(np.max(iters)), "osqp_max_du": err_u, "osqp_max_deps": err_eps,
+            "osqp_failed": failed}
+
+
+# --------------------------------------------------------------------------- C side
+
+
+def build_step_bench(design, deltas_est) -> tuple[Path, Path, bool]:
+    """Generate the controller folder (benchmarks/build/gen/<name>) and build bench_step."""
+    name = design.spec.name
+    files = codegen.generate_files(design, deltas_est)
+    gen = BUILD / "gen" / name
+    codegen.write_folder(files, gen)
+    same = CHECKED_IN.is_dir() and not codegen.diff_folder(files, CHECKED_IN)
+    exe = BUILD / "bench_step"
+    srcs = [gen / f"{name}.c", gen / f"{name}_fns.c", gen / f"{name}_team.c",
+            gen / f"{name}_plant.c", gen / "tfcbf_step.c", gen / "tfcbf_qp.c",
+            gen / "tfcbf_status.c", CSRC / "bench_step.c"]
+    run(["gcc", *CFLAGS, "-I", gen, "-I", CSRC, f"-DTFCBF_TEAM_HEADER=\"{name}_team.h\"",
+         f"-DTFCBF_TEAM={name}_team", *srcs, "-o", exe, "-lm"])
+    return exe, gen, same
+
+
+def build_osqp_bench(data, label: str, settings: dict) -> Path:
+    """OSQP codegen (embedded mode 2, one workspace per agent) + bench_osqp, -O2."""
+    out = BUILD / f"osqp_{label}"
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    prefixes = []
+    for k, ag in enumerate(data["agents"]):
+        ctrl = ag["ctrl"]
+        a, c, _sol = ag["qps"][0]
+        qp = OsqpQP(ctrl.m, **settings)
+        try:
+            qp.solve(a, c, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub)  # setup on the first instance
+        except QPError:
+            pass  # the data and settings are set up either way; codegen needs only those
+        prefix = f"bq{k}_"
+        qp._solver.codegen(str(out), parameters="matrices", prefix=prefix,
+                           extension_name=None, force_rewrite=True,
+                           include_codegen_src=(k == 0))
+        prefixes.append(prefix)
+    lines = ["/* generated by benchmarks/bench.py: the OSQP workspaces, one per agent */",
+             "#ifndef BENCH_OSQP_SOLVERS_H", "#define BENCH_OSQP_SOLVERS_H"]
+    lines += [f'#include "{p}workspace.h"' for p in prefixes]
+    lines += [f"#define BENCH_N_SOLVERS {len(prefixes)}",
+              "static OSQPSolver *const BENCH_SOLVERS[BENCH_N_SOLVERS] = {"
+              + ", ".join(f"&{p}solver" for p in prefixes) + "};", "#endif", ""]
+    (out / "bench_osqp_solvers.h").write_text("\n".join(lines))
+    exe = out / "bench_osqp"
+    srcs = sorted((out / "src").glob("*.c")) + [out / f"{p}workspace.c" for p in prefixes]
+    run(["gcc", "-O2", "-I", out / "inc" / "public", "-I", out / "inc" / "private", "-I", out,
+         "-I", CSRC, *srcs, CSRC / "bench_osqp.c", "-o", exe, "-lm"])
+    return exe
+
+
+def callgrind_ir(cmd: list, out_file: Path) -> int:
+    run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out_file}", *cmd])
+    for line in out_file.read_text().splitlines():
+        if line.startswith("summary:") or line.startswith("totals:"):
+            return int(line.split()[1])
+    raise RuntimeError(f"no summary line in {out_file}")
+
+
+def callgrind_counts(jobs: dict[str, tuple[list, list]]) -> dict[str, float]:
+    """jobs: key -> (command with 0 calls, command with N_CALLGRIND calls);
+    returns key -> (Ir(N) - Ir(0)) / N.  Runs two valgrinds at a time (counts are
+    deterministic, so parallel runs do not disturb them)."""
+    cg = BUILD / "callgrind"
+    cg.mkdir(parents=True, exist_ok=True)
+    tasks = {}
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        for key, (zero, full) in jobs.items():
+            tasks[key] = (pool.submit(callgrind_ir, zero, cg / f"{key}_0.out"),
+                          pool.submit(callgrind_ir, full, cg / f"{key}_{N_CALLGRIND}.out"))
+        return {k: (b.result() - a.result()) / N_CALLGRIND for k, (a, b) in tasks.items()}
+
+
+def harness_profile(harness: Path, csv: Path, name: str, agents) -> dict:
+    """Total Ir of one whole C closed loop under callgrind, and the inclusive Ir of the
+    step functions, the plant and fprintf (the CSV output), from callgrind_annotate."""
+    cg = BUILD / "callgrind"
+    cg.mkdir(parents=True, exist_ok=True)
+    out = cg / "harness.out"
+    total = callgrind_ir([harness, csv], out)
+    parts = {"steps": 0, "plant": 0, "fprintf": 0}
+    if shutil.which("callgrind_annotate"):
+        text = run(["callgrind_annotate", "--inclusive=yes", "--threshold=100", out]).stdout
+        for line in text.splitlines():
+            m = re.match(r"\s*([\d,]+)\s+\([^)]*\)\s+\S*?:(\S+)\s", line)
+            if not m:
+                continue
+            ir, fn = int(m.group(1).replace(",", "")), m.group(2)
+            if fn in {f"{name}_{a}_step" for a in agents}:
+                parts["steps"] += ir
+            elif fn == f"{name}_plant_eval":
+                parts["plant"] = max(parts["plant"], ir)
+            elif fn == "fprintf":
+                parts["fprintf"] = max(parts["fprintf"], ir)
+    return {"total": total, **parts}
+
+
+@contextlib.contextmanager
+def env(name: str, value: str):
+    old = os.environ.get(name)
+    os.environ[name] = value
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[name]
+        else:
+            os.environ[name] = old
+
+
+# ------------------------------------------------------------------------------ main
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="fewer repetitions (< ~1 min)")
+    ap.add_argument("--json", type=Path, help="also write the results as JSON")
+    ap.add_argument("--build", type=Path, default=HERE / "build",
+                    help="directory for build products and inputs (default benchmarks/build)")
+    args = ap.parse_args(argv)
+    global BUILD  # noqa: PLW0603 - every helper writes under it
+    BUILD = args.build.resolve()
+    prof = PROFILES["quick" if args.quick else "full"]
+    t_start = time.perf_counter()
+    BUILD.mkdir(parents=True, exist_ok=True)
+    metrics: dict[str, float] = {}
+    accuracy: dict[str, float] = {}
+    info: dict = {"profile": "quick" if args.quick else "full", **prof,
+                  "samples_per_agent": N_SAMPLES, "callgrind_calls": N_CALLGRIND,
+                  "cflags": " ".join(CFLAGS), "osqp_python_settings": OSQP_PYTHON,
+                  "osqp_embedded_settings": OSQP_EMBEDDED}
+    errors: dict[str, str] = {}
+    mach = machine()
+    print(f"machine: {mach['cpu']}, {mach['logical_cores']} logical cores "
+          f"({mach['usable_cores']} usable); {mach['platform']}")
+    print(f"         Python {mach['python']}, numpy {mach['numpy']}, casadi {mach['casadi']}, "
+          f"osqp {mach['osqp']}; {mach['cc']}")
+
+    # --- design, deltas (once, outside every timing) and the recorded inputs
+    design = api.build(SPEC)
+    spec = design.spec
+    deltas_est = api.deltas(design)
+    delta = {k: v.value for k, v in deltas_est.items()}
+    n_agents = len(design.agents)
+    agent_steps = spec.steps * n_agents  # 9000 periods x 3 agents = 27,000
+    names = [ab.agent.name for ab in design.agents]
+    traj, recs = record(design, delta)
+    idx = sample_indices(len(traj.t), N_SAMPLES)
+    data = write_inputs(BUILD / "inputs.bin", recs, idx)
+    n_qp = sum(len(ag["qps"]) for ag in data["agents"])
+    active = {ag["name"]: int(sum(sol.lam > 0.0 for (_a, _c, sol) in ag["qps"]))
+              for ag in data["agents"]}
+    n_active = sum(active.values())
+    print(f"spec:    {SPEC.relative_to(ROOT)}: {n_agents} agents, {spec.steps} periods of "
+          f"{spec.dt:g} s, deltas " + ", ".join(f"{k} {v:g}" for k, v in delta.items()))
+    print(f"inputs:  {len(idx)} samples per agent along the Python closed loop (every "
+          f"{idx[1] - idx[0]}th period); {n_qp} QP instances, constraint active in "
+          f"{n_active} ({100.0 * n_active / max(n_qp, 1):.1f} %)")
+    info.update(n_qp=n_qp, n_qp_active=int(n_active), n_qp_active_per_agent=active,
+                deltas=delta)
+
+    # --- 1. Python harness, whole run
+    py = {}
+    for qp in ("tiny", "osqp"):
+        secs = time_python_runs(design, delta, qp, prof["py_runs"])
+        py[qp] = median(secs)
+        metrics[f"python_run_{qp}_s"] = py[qp]
+        metrics[f"python_agent_step_{qp}_us"] = py[qp] / agent_steps * 1e6
+        info[f"python_run_{qp}_all_s"] = secs
+    py_step = time_python_steps(design, delta, data, prof["py_passes"])
+    for n, v in py_step.items():
+        metrics[f"python_step_{n}_us"] = v
+    metrics["python_step_us"] = float(np.mean(list(py_step.values())))
+    pyqp = time_python_qp(data, prof["py_passes"])
+    metrics["python_solve_tiny_us"] = float(np.mean(list(pyqp["tiny_us"].values())))
+    metrics["osqp_python_solve_us"] = float(np.mean(list(pyqp["osqp_us"].values())))
+    metrics["osqp_python_mean_iter"] = pyqp["osqp_mean_iter"]
+    metrics["osqp_python_max_iter"] = float(pyqp["osqp_max_iter"])
+    accuracy["osqp_python_max_du"] = pyqp["osqp_max_du"]
+    accuracy["osqp_python_max_deps"] = pyqp["osqp_max_deps"]
+    info["osqp_python_not_solved"] = pyqp["osqp_failed"]
+
+    # --- 2. C step functions and the exact QP
+    step_exe, gen, same = build_step_bench(design, deltas_est)
+    info["generated_matches_checked_in"] = same
+    out = run([step_exe, "time", BUILD / "inputs.bin", prof["c_batches"]]).stdout
+    c_step, c_qp = parse_lines(out, "step"), parse_lines(out, "qp")
+    for n in names:
+        metrics[f"c_step_{n}_ns"] = c_step[n]["median_ns"]
+        metrics[f"c_qp_{n}_ns"] = c_qp[n]["median_ns"]
+    metrics["c_step_ns"] = float(np.mean([c_step[n]["median_ns"] for n in names]))
+    metrics["c_step_worst_ns"] = max(c_step[n]["median_ns"] for n in names)
+    metrics["c_qp_ns"] = float(np.mean([c_qp[n]["median_ns"] for n in names]))
+    accuracy["c_step_vs_python_max_du"] = max(c_step[n]["max_du"] for n in names)
+    accuracy["c_step_vs_python_max_dH"] = max(c_step[n]["max_dH"] for n in names)
+    accuracy["c_qp_vs_python_max_du"] = max(c_qp[n]["max_du"] for n in names)
+    if any(c_step[n]["errors"] or c_qp[n]["errors"] for n in names):
+        errors["c_step"] = "a step function or tfcbf_qp_solve returned an error status"
+
+    # --- 4. C closed loop (the harness)
+    with env("TFCBF_CACHE", str(BUILD / "cache")):
+        harness = api.build_harness(design, deltas_est)
+    csv = BUILD / "harness_out.csv"
+    secs = []
+    for _ in range(prof["c_runs"]):
+        t0 = time.perf_counter()
+        run([harness, csv])
+        secs.append(time.perf_counter() - t0)
+    metrics["c_run_s"] = median(secs)
+    metrics["c_agent_step_ns"] = metrics["c_run_s"] / agent_steps * 1e9
+    metrics["c_steps_in_run_ms"] = agent_steps * metrics["c_step_ns"] * 1e-6
+    info["c_run_all_s"] = secs
+    from tfcbf_gen.trajio import read_csv
+    table = read_csv(csv)
+    accuracy["c_run_vs_python_max_dx"] = max(
+        float(np.max(np.abs(traj.x[n] - table.block(n, "x")))) for n in names)
+
+    # --- 5b. OSQP embedded C code generation
+    osqp_exes = {}
+    for label, settings in OSQP_EMBEDDED.items():
+        try:
+            exe = build_osqp_bench(data, label, settings)
+            out = run([exe, "time", BUILD / "inputs.bin", prof["osqp_batches"]]).stdout
+            res = parse_lines(out, "osqp")
+            rows = [res[str(k)] for k in range(n_agents)]
+        except Exception as exc:  # report why, keep the rest
+            errors[f"osqp_embedded_{label}"] = f"{type(exc).__name__}: {exc}"
+            continue
+        osqp_exes[label] = exe
+        metrics[f"osqp_c_{label}_ns"] = float(np.mean([r["median_ns"] for r in rows]))
+        metrics[f"osqp_c_{label}_mean_iter"] = float(np.mean([r["mean_iter"] for r in rows]))
+        metrics[f"osqp_c_{label}_max_iter"] = max(r["max_iter"] for r in rows)
+        accuracy[f"osqp_c_{label}_max_du"] = max(r["max_du"] for r in rows)
+        accuracy[f"osqp_c_{label}_max_deps"] = max(r["max_deps"] for r in rows)
+        info[f"osqp_c_{label}_status"] = {
+            "solved": int(sum(r["solved"] for r in rows)),
+            "solved_inaccurate": int(sum(r["inaccurate"] for r in rows)),
+            "other": int(sum(r["other"] for r in rows)),
+            "errors": int(sum(r["errors"] for r in rows))}
+        metrics[f"ratio_osqp_c_{label}_vs_tiny_c"] = metrics[f"osqp_c_{label}_ns"] / metrics["c_qp_ns"]
+
+    # --- 3. callgrind instruction counts
+    if shutil.which("valgrind"):
+        inp = BUILD / "inputs.bin"
+        jobs = {}
+        for k, n in enumerate(names):
+            jobs[f"step_{n}"] = ([step_exe, "count", inp, "step", k, 0],
+                                 [step_exe, "count", inp, "step", k, N_CALLGRIND])
+            jobs[f"qp_{n}"] = ([step_exe, "count", inp, "qp", k, 0],
+                               [step_exe, "count", inp, "qp", k, N_CALLGRIND])
+        for label, e in osqp_exes.items():
+            for k, n in enumerate(names):
+                jobs[f"osqp_{label}_{n}"] = ([e, "count", inp, k, 0],
+                                             [e, "count", inp, k, N_CALLGRIND])
+        try:
+            ir = callgrind_counts(jobs)
+            for key, v in ir.items():
+                metrics[f"ir_{key}"] = v
+            metrics["ir_step"] = float(np.mean([ir[f"step_{n}"] for n in names]))
+            metrics["ir_qp"] = float(np.mean([ir[f"qp_{n}"] for n in names]))
+            for label in osqp_exes:
+                metrics[f"ir_osqp_{label}"] = float(np.mean([ir[f"osqp_{label}_{n}"]
+                                                             for n in names]))
+                metrics[f"ratio_ir_osqp_{label}_vs_tiny"] = (metrics[f"ir_osqp_{label}"]
+                                                             / metrics["ir_qp"])
+            metrics["ratio_ir_qp_of_step"] = metrics["ir_qp"] / metrics["ir_step"]
+        except Exception as exc:
+            errors["callgrind"] = f"{type(exc).__name__}: {exc}"
+        try:
+            prof_h = harness_profile(harness, csv, spec.name, names)
+            metrics["ir_c_run"] = float(prof_h["total"])
+            metrics["ir_c_run_per_agent_step"] = prof_h["total"] / agent_steps
+            info["ir_c_run_parts"] = prof_h
+        except Exception as exc:
+            errors["callgrind_harness"] = f"{type(exc).__name__}: {exc}"
+    else:
+        errors["callgrind"] = "valgrind not found on PATH"
+
+    # --- ratios
+    metrics["ratio_python_c_run"] = py["tiny"] / metrics["c_run_s"]
+    metrics["ratio_python_osqp_c_run"] = py["osqp"] / metrics["c_run_s"]
+    metrics["ratio_python_step_c_step"] = metrics["python_step_us"] * 1e3 / metrics["c_step_ns"]
+    metrics["ratio_osqp_python_vs_tiny_c"] = metrics["osqp_python_solve_us"] * 1e3 / metrics["c_qp_ns"]
+    metrics["ratio_python_tiny_vs_tiny_c"] = metrics["python_solve_tiny_us"] * 1e3 / metrics["c_qp_ns"]
+    metrics["bench_seconds"] = time.perf_counter() - t_start
+
+    report(names, metrics, accuracy, info, errors, prof)
+    if args.json:
+        doc = {"machine": mach, "info": info, "metrics": metrics, "accuracy": accuracy,
+               "errors": errors,
+               "targets": {"c_agent_step_below_1us": metrics["c_step_worst_ns"] < 1000.0,
+                           "python_run_below_10s": metrics["python_run_tiny_s"] < 10.0}}
+        args.json.write_text(json.dumps(doc, indent=2, sort_keys=True, default=str) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+def report(names, M, A, info, errors, prof) -> None:
+    def per_agent(fmt, key):
+        return " / ".join(fmt.format(M[key.format(n)]) for n in names)
+
+    agents = "/".join(names)
+    w = 62
+    rows = []
+
+    def row(label, value, extra=""):
+        rows.append(f"  {label:<{w}} {value:>12}  {extra}".rstrip())
+
+    def section(title):
+        rows.append("")
+        rows.append(title)
+
+    section(f"1. Python harness, whole 90 s run (median of {prof['py_runs']}; per agent-step "
+            f"= total / 27,000, includes the RK4 plant)")
+    row("exact QP (qp=\"tiny\"): whole run", f"{M['python_run_tiny_s']:.3f} s",
+        f"{M['python_agent_step_tiny_us']:.1f} us per agent-step")
+    row("OSQP (qp=\"osqp\"): whole run", f"{M['python_run_osqp_s']:.3f} s",
+        f"{M['python_agent_step_osqp_us']:.1f} us per agent-step")
+    row(f"Controller.step alone on the recorded inputs ({agents})", f"{M['python_step_us']:.1f} us",
+        per_agent("{:.1f}", "python_step_{}_us") + " us")
+    row("solve_tiny alone (Python exact QP), per solve", f"{M['python_solve_tiny_us']:.2f} us")
+
+    section(f"2. C, -O2 (median ns per call over {prof['c_batches']} batches of "
+            f"{N_SAMPLES} recorded samples)")
+    row(f"step function ({agents}), mean of agents", f"{M['c_step_ns']:.0f} ns",
+        per_agent("{:.0f}", "c_step_{}_ns") + " ns")
+    row("exact QP tfcbf_qp_solve alone, mean of agents", f"{M['c_qp_ns']:.1f} ns",
+        per_agent("{:.1f}", "c_qp_{}_ns") + " ns (constraint active in "
+        + " / ".join(str(info["n_qp_active_per_agent"][n]) for n in names)
+        + f" of {N_SAMPLES})")
+    row("C step vs Python step on the same inputs: max |du|, max |dH|",
+        f"{A['c_step_vs_python_max_du']:.1e}", f"{A['c_step_vs_python_max_dH']:.1e}")
+
+    section(f"3. callgrind instructions per call ((Ir(N={N_CALLGRIND}) - Ir(0)) / N)")
+    if "ir_step" in M:
+        row(f"step function ({agents})", f"{M['ir_step']:.0f} Ir",
+            per_agent("{:.0f}", "ir_step_{}"))
+        row("exact QP tfcbf_qp_solve", f"{M['ir_qp']:.0f} Ir", per_agent("{:.0f}", "ir_qp_{}"))
+        row("  share of the step spent in the QP", f"{100 * M['ratio_ir_qp_of_step']:.0f} %")
+        for label in OSQP_EMBEDDED:
+            if f"ir_osqp_{label}" in M:
+                row(f"OSQP embedded C ({label}), per solve (update_data_mat/vec + solve)",
+                    f"{M[f'ir_osqp_{label}']:.0f} Ir", per_agent("{:.0f}", f"ir_osqp_{label}_{{}}"))
+    else:
+        row("not measured", "", errors.get("callgrind", ""))
+
+    section(f"4. C closed loop (harness executable, median of {prof['c_runs']} runs; "
+            "includes process start and the CSV output)")
+    row("whole run", f"{M['c_run_s'] * 1e3:.1f} ms",
+        f"{M['c_agent_step_ns']:.0f} ns per agent-step")
+    row("  of which the 27,000 step calls (27,000 x mean C step time)",
+        f"{M['c_steps_in_run_ms']:.1f} ms", f"{100 * M['c_steps_in_run_ms'] / (M['c_run_s'] * 1e3):.0f} % "
+        "of the run; the rest is the RK4 plant, the CSV output and process start")
+    if "ir_c_run" in M:
+        parts = info["ir_c_run_parts"]
+        row("  callgrind, whole run", f"{M['ir_c_run'] / 1e6:.0f} M Ir",
+            f"{M['ir_c_run_per_agent_step']:.0f} Ir per agent-step; inclusive: steps "
+            f"{100 * parts['steps'] / parts['total']:.1f} %, plant "
+            f"{100 * parts['plant'] / parts['total']:.1f} %, fprintf (CSV) "
+            f"{100 * parts['fprintf'] / parts['total']:.1f} %")
+    row("ratio Python (tiny) / C, whole run", f"{M['ratio_python_c_run']:.0f} x",
+        f"(Python with OSQP / C: {M['ratio_python_osqp_c_run']:.0f} x)")
+    row("C vs Python closed loop: max |dx| over the trajectory",
+        f"{A['c_run_vs_python_max_dx']:.1e}")
+
+    section("5. the same QP through OSQP (recorded instances, warm-started in trajectory order)")
+    s = info["osqp_python_settings"]
+    row(f"OSQP from Python (OsqpQP: eps {s['eps_abs']:g}, polishing), per solve",
+        f"{M['osqp_python_solve_us']:.1f} us",
+        f"iter mean {M['osqp_python_mean_iter']:.0f} max {M['osqp_python_max_iter']:.0f}; "
+        f"max |u - u_exact| {A['osqp_python_max_du']:.1e}")
+    for label, st in OSQP_EMBEDDED.items():
+        key = f"osqp_c_{label}_ns"
+        title = (f"OSQP embedded C, {label} (eps {st['eps_abs']:g}, max_iter "
+                 f"{st['max_iter']}), per solve")
+        if key not in M:
+            row(title, "failed", errors.get(f"osqp_embedded_{label}", ""))
+            continue
+        stat = info[f"osqp_c_{label}_status"]
+        row(title, f"{M[key]:.0f} ns",
+            f"iter mean {M[f'osqp_c_{label}_mean_iter']:.0f} max "
+            f"{M[f'osqp_c_{label}_max_iter']:.0f}; max |u - u_exact| "
+            f"{A[f'osqp_c_{label}_max_du']:.1e}; solved {stat['solved']}, inaccurate "
+            f"{stat['solved_inaccurate']}, other {stat['other']}")
+
+    section("ratios (same run)")
+    for label in OSQP_EMBEDDED:
+        key = f"ratio_osqp_c_{label}_vs_tiny_c"
+        if key in M:
+            row(f"OSQP embedded C ({label}) / tiny QP C, time", f"{M[key]:.0f} x")
+        key = f"ratio_ir_osqp_{label}_vs_tiny"
+        if key in M:
+            row(f"OSQP embedded C ({label}) / tiny QP C, callgrind Ir", f"{M[key]:.0f} x")
+    row("OSQP Python / tiny QP C", f"{M['ratio_osqp_python_vs_tiny_c']:.0f} x")
+    row("solve_tiny Python / tiny QP C", f"{M['ratio_python_tiny_vs_tiny_c']:.0f} x")
+    row("Python Controller.step / C step", f"{M['ratio_python_step_c_step']:.0f} x")
+    row("Python whole run / C whole run", f"{M['ratio_python_c_run']:.0f} x")
+
+    section("targets (not asserted)")
+    ok = M["c_step_worst_ns"] < 1000.0
+    rows.append(f"  one agent step of the paper example < 1 us on this machine: "
+                f"{'met' if ok else 'NOT met'} (slowest agent {M['c_step_worst_ns']:.0f} ns, "
+                f"{M['ir_step']:.0f} Ir)" if "ir_step" in M else
+                f"  one agent step of the paper example < 1 us on this machine: "
+                f"{'met' if ok else 'NOT met'} (slowest agent {M['c_step_worst_ns']:.0f} ns)")
+    ok = M["python_run_tiny_s"] < 10.0
+    rows.append(f"  whole Python run < 10 s: {'met' if ok else 'NOT met'} "
+                f"({M['python_run_tiny_s']:.2f} s with the exact QP, "
+                f"{M['python_run_osqp_s']:.2f} s with OSQP)")
+    if errors:
+        section("errors")
+        for k, v in errors.items():
+            rows.append(f"  {k}: {v}")
+    rows.append("")
+    rows.append(f"generated C: {'identical to' if info['generated_matches_checked_in'] else 'DIFFERS from'} "
+                f"generated/paper_example; benchmark took {M['bench_seconds']:.0f} s")
+    print("\n".join(rows))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

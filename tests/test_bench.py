@@ -1,0 +1,57 @@
+"""Smoke test of benchmarks/bench.py: the quick profile runs end to end and its JSON holds
+every number.  Times are not checked against any threshold (the machine is shared)."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "benchmarks" / "bench.py"
+AGENTS = ("r1", "r2", "r3")
+
+# Positive, finite numbers the JSON's "metrics" must hold.
+METRICS = [
+    "python_run_tiny_s", "python_run_osqp_s",
+    "python_agent_step_tiny_us", "python_agent_step_osqp_us",
+    "python_step_us", "python_solve_tiny_us",
+    "c_step_ns", "c_step_worst_ns", "c_qp_ns",
+    "ir_step", "ir_qp",
+    "c_run_s", "c_agent_step_ns", "ir_c_run",
+    "osqp_python_solve_us", "osqp_python_mean_iter",
+    "osqp_c_tight_ns", "osqp_c_loose_ns", "ir_osqp_tight", "ir_osqp_loose",
+    "ratio_osqp_c_tight_vs_tiny_c", "ratio_osqp_c_loose_vs_tiny_c",
+    "ratio_osqp_python_vs_tiny_c", "ratio_python_step_c_step", "ratio_python_c_run",
+] + [f"{k}_{a}{u}" for a in AGENTS
+     for k, u in (("python_step", "_us"), ("c_step", "_ns"), ("c_qp", "_ns"), ("ir_step", ""),
+                  ("ir_qp", ""))]
+
+# Finite, >= 0 (0 where the C and Python results agree to the bit).
+ACCURACY = ["c_step_vs_python_max_du", "c_qp_vs_python_max_du", "c_run_vs_python_max_dx",
+            "osqp_python_max_du", "osqp_c_tight_max_du", "osqp_c_loose_max_du"]
+
+
+@pytest.mark.slow
+def test_bench_quick_json(tmp_path):
+    out = tmp_path / "tmp.json"
+    proc = subprocess.run([sys.executable, str(BENCH), "--quick", "--json", str(out),
+                           "--build", str(tmp_path / "build")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    doc = json.loads(out.read_text())
+    assert doc["errors"] == {}, doc["errors"]
+    metrics = doc["metrics"]
+    missing = [k for k in METRICS if k not in metrics]
+    assert not missing, f"missing metrics: {missing}"
+    for key, value in metrics.items():
+        assert isinstance(value, (int, float)) and math.isfinite(value) and value > 0, (key, value)
+    for key in ACCURACY:
+        value = doc["accuracy"][key]
+        assert math.isfinite(value) and value >= 0, (key, value)
+    assert doc["machine"]["cpu"] and doc["machine"]["logical_cores"] >= 1
+    assert set(doc["targets"]) == {"c_agent_step_below_1us", "python_run_below_10s"}
+    assert "one agent step of the paper example < 1 us" in proc.stdout
+    assert "whole Python run < 10 s" in proc.stdout
