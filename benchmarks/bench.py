@@ -409,7 +409,8 @@ def main(argv=None) -> int:
     deltas_est = api.deltas(design)
     delta = {k: v.value for k, v in deltas_est.items()}
     n_agents = len(design.agents)
-    agent_steps = spec.steps * n_agents  # 9000 periods x 3 agents = 27,000
+    agent_steps = spec.steps * n_agents  # periods x agents
+    metrics["agent_steps"] = agent_steps
     names = [ab.agent.name for ab in design.agents]
     traj, recs = record(design, delta)
     idx = sample_indices(len(traj.t), N_SAMPLES)
@@ -578,7 +579,7 @@ def report(names, M, A, info, errors, prof) -> None:
         rows.append(title)
 
     section(f"1. Python harness, whole 90 s run (median of {prof['py_runs']}; per agent-step "
-            f"= total / 27,000, includes the RK4 plant)")
+            f"= total / {M['agent_steps']:,}, includes the RK4 plant)")
     row("exact QP (qp=\"tiny\"): whole run", f"{M['python_run_tiny_s']:.3f} s",
         f"{M['python_agent_step_tiny_us']:.1f} us per agent-step")
     row("OSQP (qp=\"osqp\"): whole run", f"{M['python_run_osqp_s']:.3f} s",
@@ -615,7 +616,7 @@ def report(names, M, A, info, errors, prof) -> None:
             "includes process start and the CSV output)")
     row("whole run", f"{M['c_run_s'] * 1e3:.1f} ms",
         f"{M['c_agent_step_ns']:.0f} ns per agent-step")
-    row("  of which the 27,000 step calls (27,000 x mean C step time)",
+    row(f"  of which the {M['agent_steps']:,} step calls (x mean C step time)",
         f"{M['c_steps_in_run_ms']:.1f} ms", f"{100 * M['c_steps_in_run_ms'] / (M['c_run_s'] * 1e3):.0f} % "
         "of the run; the rest is the RK4 plant, the CSV output and process start")
     if "ir_c_run" in M:

@@ -373,3 +373,26 @@ def test_bounds_go_through_the_controller_rho():
     assert r(2.0, 1.0, 1.0, 1.25, 0.75) == pytest.approx(2**1.25 + 2**0.75)
     assert r(-2.0, 1.0, 1.0, 1.25, 0.75) == pytest.approx(-(2**1.25 + 2**0.75))
     assert r(0.0, 1.0, 1.0, 1.25, 0.75) == 0.0
+
+
+def test_rho_condition_with_delta_predicts_the_oscillating_agents():
+    """With alpha = beta = 0.4 the QP constraint cannot hold at the top of r1's and r2's
+    barriers without slack (rho(H_max) < delta); those two agents' sampled loops oscillate,
+    r3's does not.  With alpha = beta = 1 every agent passes."""
+    for path, expected in ((PAPER, {"r1": True, "r2": True, "r3": True}),
+                           (PAPER_04, {"r1": False, "r2": False, "r3": True})):
+        d = build(load_spec(path))
+        deltas = analysis.resolve_deltas(d)
+        for ab in d.agents:
+            tops = analysis.barrier_tops(d, ab)
+            plain = analysis.rho_condition(d, ab, tops=tops)
+            strict = analysis.rho_condition(d, ab, deltas[ab.agent.name].value, tops=tops)
+            assert plain.passed
+            assert strict.margin == pytest.approx(plain.margin - deltas[ab.agent.name].value)
+            assert strict.passed is expected[ab.agent.name], (path.name, ab.agent.name, strict)
+        if path is PAPER_04:
+            traj = simulate(d, {k: v.value for k, v in deltas.items()})
+            late = traj.t > 30
+            jumps = {n: float(np.max(np.abs(np.diff(traj.u[n][late], axis=0))))
+                     for n in traj.u}
+            assert jumps["r1"] > 50 and jumps["r2"] > 10 and jumps["r3"] < 1, jumps

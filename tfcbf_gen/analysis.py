@@ -233,28 +233,42 @@ def _cached_trajectory_deltas(design: Design, qp: str) -> dict[str, DeltaEstimat
 # -------------------------------------------------------------------------------- checks
 
 
-def rho_condition(design: Design, ab: AgentBarrier) -> Check:
-    """theory.md §4: at the top of the barrier, ``dH/dt + rho(H_max(t)) >= chi > 0``.
-
-    Where dH/dxbar = 0 the QP cannot move H up; the barrier must then not shrink faster than
-    rho allows.  Checked on a time grid of [0, s_last] (midpoints, away from switches)."""
-    spec, a = design.spec, ab.agent
+def barrier_tops(design: Design, ab: AgentBarrier) -> list[tuple[float, float, float]]:
+    """``(t, H_max(t), dH/dt at the maximiser)`` on a grid of [0, s_last] (midpoints, away
+    from the switching instants); H_max(t) = max_xbar H over the domain box (concave)."""
+    spec = design.spec
     lo, hi = _domain_box(spec, ab.neighbours)
     xs = ca.SX.sym("x", ab.nbar)
     t_sym, mask_sym = ca.SX.sym("t"), ca.SX.sym("mask", ab.p)
     H_sym = ab.function(xs, t_sym, mask_sym)[0]
-    g1, g2 = 1 + 1 / a.tuning.mu, 1 - 1 / a.tuning.mu
     n = spec.analysis.rho_grid
-    end = ab.switching[-1]
     x = np.zeros(ab.nbar)
-    worst, at = math.inf, ""
-    for t in (np.arange(n) + 0.5) * end / n:
+    tops = []
+    for t in (np.arange(n) + 0.5) * ab.switching[-1] / n:
         _, x, ok = maximise(H_sym, xs, lo, hi, x, p=ca.vertcat(t_sym, mask_sym),
                             pval=np.concatenate([[t], ab.mask(float(t))]))
-        if not ok:
+        Hmax, _, _, dHdt = ab.evaluate(x, float(t)) if ok else (math.nan,) * 4
+        tops.append((float(t), Hmax, dHdt))
+    return tops
+
+
+def rho_condition(design: Design, ab: AgentBarrier, delta: float = 0.0,
+                  tops: list[tuple[float, float, float]] | None = None) -> Check:
+    """theory.md §4: at the top of the barrier, ``dH/dt + rho(H_max(t)) - delta >= chi > 0``.
+
+    Where dH/dxbar = 0 the QP cannot move H up; the barrier must then not shrink faster than
+    rho allows.  ``delta = 0`` is the paper's condition (its remark after Theorem 1).  With
+    the controller's ``delta`` it asks more: that the QP constraint, which demands
+    ``dH/dt + dH/dx_k (f + g u) >= delta - rho(H)``, can hold at the top without slack.
+    Where it cannot, the exact QP answers near the top with ``u ~ c a / |a|^2`` and a sampled
+    loop tends to oscillate (observed on the paper example with alpha = beta = 0.4)."""
+    a = ab.agent
+    g1, g2 = 1 + 1 / a.tuning.mu, 1 - 1 / a.tuning.mu
+    worst, at = math.inf, ""
+    for t, Hmax, dHdt in tops if tops is not None else barrier_tops(design, ab):
+        if not math.isfinite(Hmax):
             return Check(False, math.nan, f"max H could not be computed at t = {t:.4g}")
-        Hmax, _, _, dHdt = ab.evaluate(x, float(t))
-        chi = rho(Hmax, a.tuning.alpha, a.tuning.beta, g1, g2) + dHdt
+        chi = rho(Hmax, a.tuning.alpha, a.tuning.beta, g1, g2) + dHdt - delta
         if chi < worst:
             worst, at = chi, f"t = {t:.4g}"
     return Check(worst > 0, worst, at)

@@ -129,12 +129,16 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
                 traj_est, _, _ = analysis.delta_trajectory(design, qp)
             est["trajectory"] = traj_est[a.name].value
         d = chosen[a.name]
-        rho = analysis.rho_condition(design, ab)
+        tops = analysis.barrier_tops(design, ab)
+        rho = analysis.rho_condition(design, ab, tops=tops)
+        top = analysis.rho_condition(design, ab, d.value, tops=tops)
         ne = analysis.nonempty(design, ab)
         entry = {"delta": d.value, "delta_method": d.method, "delta_note": d.note,
                  "delta_estimates": est, "delta_gradient": design.spec.analysis.delta_gradient,
                  "alpha": a.tuning.alpha, "beta": a.tuning.beta, "mu": a.tuning.mu,
                  "rho_condition": {"passed": rho.passed, "margin": rho.margin, "at": rho.where},
+                 "rho_condition_with_delta": {"passed": top.passed, "margin": top.margin,
+                                              "at": top.where},
                  "nonempty": {"passed": ne.passed, "margin": ne.margin, "at": ne.where},
                  "warnings": [w for w in ab.warnings]}
         entry.update(analysis.fixed_time_bounds(design, ab, d.value))
@@ -169,6 +173,11 @@ def bounds_report(spec, as_json: bool = False) -> str:
         r, n = e["rho_condition"], e["nonempty"]
         lines.append(f"  rho condition: {'passed' if r['passed'] else 'FAILED'}, margin "
                      f"chi = {r['margin']:.4g} ({r['at']})")
+        r2 = e["rho_condition_with_delta"]
+        lines.append(f"  rho condition with delta (QP feasible at the top without slack): "
+                     f"{'passed' if r2['passed'] else 'FAILED'}, margin {r2['margin']:.4g} "
+                     f"({r2['at']})" + ("" if r2["passed"] else
+                                        "; expect slack or an oscillating sampled loop there"))
         lines.append(f"  non-empty interior: {'passed' if n['passed'] else 'FAILED'}, margin "
                      f"{n['margin']:.4g} ({n['at']})")
         lines += [f"  warning: {w}" for w in e["warnings"]]

@@ -1,0 +1,177 @@
+"""Closed-loop parity: the Python reference and the C harness run the same closed loop.
+
+* a small team (single integrators, a custom model, input boxes, a controller that
+  deactivates before the horizon) that always runs in a few seconds;
+* the full 90 s paper example through ``tfcbf_gen.api.compare_data``: exact QP on both
+  sides to 1e-9 (the issue's target), OSQP on the Python side to 1e-5;
+* ``tfcbf-gen compare SPEC --json`` as a user runs it, with its output contract.
+
+The C side is built by ``tfcbf_gen.api.build_harness`` (make, the harness Makefile) into the
+run's private TFCBF_CACHE.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import cbuild
+from tfcbf_gen import api, barrier
+from tfcbf_gen.sim import simulate
+from tfcbf_gen.spec import load_spec, parse_spec
+from tfcbf_gen.trajio import read_csv
+
+ROOT = cbuild.ROOT
+PAPER = ROOT / "specs" / "paper_example.toml"
+PAPER_SAMPLES = load_spec(PAPER).steps + 1
+CONSOLE_SCRIPT = Path(sys.executable).with_name("tfcbf-gen")
+CONTRACT_KEYS = {"max_abs_state_error", "max_abs_input_error", "max_abs_H_error", "qp",
+                 "samples"}
+
+SMALL_SPEC = """\
+name = "parity_team"
+
+[time]
+horizon = 8.0
+dt = 0.01
+integrator = "rk4"
+
+[defaults]
+delta = 0.5
+slack_weight = 100.0
+
+[analysis]
+delta_method = "fixed"
+domain = { lower = [-4.0, -4.0], upper = [4.0, 4.0] }
+
+[constants]
+ga = [1.0, 0.5]
+gb = [-1.0, 1.0]
+
+[[agents]]
+name = "a"
+model = "single_integrator"
+params = { dim = 2 }
+x0 = [0.0, -1.0]
+u_max = 3.0
+task = "F[0,4](norm(a.p - ga) <= 0.5) & G[2,6](norm(a.p - b.p) <= 3)"
+
+[[agents]]
+name = "b"
+model = "single_integrator"
+params = { dim = 2 }
+x0 = [1.0, 1.0]
+task = "G[1,5](norm(b.p - gb) <= 1)"
+
+[[agents]]
+name = "c"
+model = "custom"
+states = ["px", "py"]
+inputs = ["vx", "vy"]
+outputs = { p = ["px", "py"] }
+f = ["-0.1 * px", "0.05 * sin(py)"]
+g = [["1", "0"], ["0", "2 + cos(px)"]]
+x0 = [0.5, 0.5]
+u_min = [-2.0, -1.0]
+u_max = [1.0, 2.0]
+input_weight = [1.0, 2.0]
+task = "F[1,3](norm(c.p - a.p) <= 1.5)"
+"""
+
+
+@pytest.fixture(autouse=True)
+def _test_cache(monkeypatch):
+    monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
+    monkeypatch.delenv("TFCBF_DEBUG", raising=False)
+
+
+def test_small_team_python_and_c_closed_loops_agree(tmp_path):
+    """Always runs: same CSV columns, same samples, and every state, input, slack and H
+    equal (bit for bit in practice; the target is 1e-9 on the states)."""
+    cbuild.find_cc()  # a missing compiler is a failure here, not a skip
+    spec = parse_spec(SMALL_SPEC, str(tmp_path / "parity_team.toml"))
+    design = barrier.build(spec)
+    deltas = api.deltas(design)
+    assert {d.method for d in deltas.values()} == {"fixed"}
+    py = simulate(design, {k: v.value for k, v in deltas.items()}, "tiny")
+    c = api.run_c(design, deltas, tmp_path / "c.csv")
+    again = read_csv(tmp_path / "c.csv")
+    assert list(again.columns) == py.columns()
+    assert len(py.t) == spec.steps + 1 == len(c.column("t"))
+    assert np.array_equal(c.column("t"), py.t)
+    for a in spec.agents:
+        n = a.name
+        assert np.max(np.abs(py.x[n] - c.block(n, "x"))) <= 1e-9, n
+        assert np.max(np.abs(py.u[n] - c.block(n, "u"))) <= 1e-9, n
+        assert np.max(np.abs(py.eps[n] - c.column(f"{n}.eps"))) <= 1e-9, n
+        hp, hc = py.H[n], c.column(f"{n}.H")
+        assert np.array_equal(np.isinf(hp), np.isinf(hc)), n
+        fin = np.isfinite(hp)
+        assert np.max(np.abs(hp[fin] - hc[fin])) <= 1e-9, n
+    # every controller here reaches its inactive state before the horizon
+    for a in spec.agents:
+        assert np.isinf(py.H[a.name][-1]) and np.all(py.u[a.name][-1] == 0.0)
+
+
+def _check_contract(data: dict, qp: str, samples: int) -> None:
+    assert CONTRACT_KEYS <= set(data)
+    assert data["qp"] == qp and data["samples"] == samples
+    for key in ("max_abs_state_error", "max_abs_input_error", "max_abs_H_error"):
+        assert isinstance(data[key], float) and math.isfinite(data[key]) and data[key] >= 0.0
+
+
+@pytest.mark.slow
+def test_paper_example_exact_qp_parity():
+    """Python (exact QP) vs C harness over the full 90 s: max |x_py - x_c| <= 1e-9."""
+    data = api.compare_data(PAPER, "tiny")
+    _check_contract(data, "tiny", PAPER_SAMPLES)
+    assert data["max_abs_state_error"] <= 1e-9, data
+    assert data["passed"] is True
+
+
+@pytest.mark.slow
+def test_paper_example_osqp_parity():
+    """Python (OSQP) vs C harness over the full 90 s: max |x_py - x_c| <= 1e-5.
+
+    At dt = 0.01 this failed (1.66e-2): from t ~ 71.7 s agent r1's sampled loop oscillated
+    with period 2 and amplified last-bit differences; the spec now samples at 0.005 s."""
+    data = api.compare_data(PAPER, "osqp")
+    _check_contract(data, "osqp", PAPER_SAMPLES)
+    assert data["max_abs_state_error"] <= 1e-5, data
+
+
+@pytest.mark.slow
+def test_compare_command_json_contract():
+    """``tfcbf-gen compare specs/paper_example.toml --json``: exit 0, the documented keys."""
+    if not CONSOLE_SCRIPT.is_file():
+        pytest.fail(f"the console script {CONSOLE_SCRIPT} is missing: pip install -e .")
+    proc = subprocess.run([str(CONSOLE_SCRIPT), "compare", "specs/paper_example.toml", "--json"],
+                          cwd=ROOT, env=cbuild.tfcbf_env(), capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    data = json.loads(proc.stdout)
+    _check_contract(data, "tiny", PAPER_SAMPLES)
+    assert data["max_abs_state_error"] <= 1e-9
+    assert proc.stdout == json.dumps(data, sort_keys=True, indent=2) + "\n"
+
+
+def test_compare_counts_a_nan_as_a_deviation(monkeypatch, tmp_path):
+    """A NaN on the C side is an infinite deviation (not silently dropped by max())."""
+    spec = parse_spec(SMALL_SPEC, str(tmp_path / "parity_team.toml"))
+    real = api.run_c
+
+    def poisoned(design, delta, out):
+        table = real(design, delta, out)
+        table.column("b.x0")[100] = math.nan
+        return table
+
+    monkeypatch.setattr(api, "run_c", poisoned)
+    data = api.compare_data(spec, "tiny")
+    assert data["max_abs_state_error"] == math.inf
+    assert data["passed"] is False
