@@ -210,3 +210,61 @@ def tfcbf_env(**extra: str) -> dict[str, str]:
     env["TFCBF_CACHE"] = str(tfcbf_cache_dir())
     env.update(extra)
     return env
+
+
+# Two single integrators and a custom model with drift, state-dependent input gain, a
+# non-symmetric input box and per-input weights.  The horizon (8 s) exceeds the last
+# deactivation (6 s), so every controller reaches its inactive state (status 1, H = inf).
+_SMALL_TEAM_BODY = """\
+[time]
+horizon = 8.0
+dt = 0.01
+integrator = "rk4"
+
+[defaults]
+delta = 0.5
+slack_weight = 100.0
+
+[analysis]
+delta_method = "fixed"
+domain = { lower = [-4.0, -4.0], upper = [4.0, 4.0] }
+
+[constants]
+ga = [1.0, 0.5]
+gb = [-1.0, 1.0]
+
+[[agents]]
+name = "a"
+model = "single_integrator"
+params = { dim = 2 }
+x0 = [0.0, -1.0]
+u_max = 3.0
+task = "F[0,4](norm(a.p - ga) <= 0.5) & G[2,6](norm(a.p - b.p) <= 3)"
+
+[[agents]]
+name = "b"
+model = "single_integrator"
+params = { dim = 2 }
+x0 = [1.0, 1.0]
+task = "G[1,5](norm(b.p - gb) <= 1)"
+
+[[agents]]
+name = "c"
+model = "custom"
+states = ["px", "py"]
+inputs = ["vx", "vy"]
+outputs = { p = ["px", "py"] }
+f = ["-0.1 * px", "0.05 * sin(py)"]
+g = [["1", "0"], ["0", "2 + cos(px)"]]
+x0 = [0.5, 0.5]
+u_min = [-2.0, -1.0]
+u_max = [1.0, 2.0]
+input_weight = [1.0, 2.0]
+task = "F[1,3](norm(c.p - a.p) <= 1.5)"
+"""
+
+
+def small_team_spec(name: str, description: str = "") -> str:
+    """The TOML text of the small three-agent team the C tests share."""
+    head = f'name = "{name}"\n' + (f'description = "{description}"\n' if description else "")
+    return head + "\n" + _SMALL_TEAM_BODY

@@ -34,55 +34,7 @@ CONSOLE_SCRIPT = Path(sys.executable).with_name("tfcbf-gen")
 CONTRACT_KEYS = {"max_abs_state_error", "max_abs_input_error", "max_abs_H_error", "qp",
                  "samples"}
 
-SMALL_SPEC = """\
-name = "parity_team"
-
-[time]
-horizon = 8.0
-dt = 0.01
-integrator = "rk4"
-
-[defaults]
-delta = 0.5
-slack_weight = 100.0
-
-[analysis]
-delta_method = "fixed"
-domain = { lower = [-4.0, -4.0], upper = [4.0, 4.0] }
-
-[constants]
-ga = [1.0, 0.5]
-gb = [-1.0, 1.0]
-
-[[agents]]
-name = "a"
-model = "single_integrator"
-params = { dim = 2 }
-x0 = [0.0, -1.0]
-u_max = 3.0
-task = "F[0,4](norm(a.p - ga) <= 0.5) & G[2,6](norm(a.p - b.p) <= 3)"
-
-[[agents]]
-name = "b"
-model = "single_integrator"
-params = { dim = 2 }
-x0 = [1.0, 1.0]
-task = "G[1,5](norm(b.p - gb) <= 1)"
-
-[[agents]]
-name = "c"
-model = "custom"
-states = ["px", "py"]
-inputs = ["vx", "vy"]
-outputs = { p = ["px", "py"] }
-f = ["-0.1 * px", "0.05 * sin(py)"]
-g = [["1", "0"], ["0", "2 + cos(px)"]]
-x0 = [0.5, 0.5]
-u_min = [-2.0, -1.0]
-u_max = [1.0, 2.0]
-input_weight = [1.0, 2.0]
-task = "F[1,3](norm(c.p - a.p) <= 1.5)"
-"""
+SMALL_SPEC = cbuild.small_team_spec("parity_team")
 
 
 @pytest.fixture(autouse=True)

@@ -49,59 +49,8 @@ COMPILERS = ("gcc", "clang")
 PYTHON_CLI = [sys.executable, "-m", "tfcbf_gen"]
 CONSOLE_SCRIPT = Path(sys.executable).with_name("tfcbf-gen")
 
-# Two single integrators and a custom model with drift, state-dependent input gain, a
-# non-symmetric input box and per-input weights.  The horizon (8 s) exceeds the last
-# deactivation (6 s), so every controller reaches its inactive state (status 1, H = inf).
-SMALL_SPEC = """\
-name = "small_team"
-description = "two single integrators and a custom model with drift"
-
-[time]
-horizon = 8.0
-dt = 0.01
-integrator = "rk4"
-
-[defaults]
-delta = 0.5
-slack_weight = 100.0
-
-[analysis]
-delta_method = "fixed"
-domain = { lower = [-4.0, -4.0], upper = [4.0, 4.0] }
-
-[constants]
-ga = [1.0, 0.5]
-gb = [-1.0, 1.0]
-
-[[agents]]
-name = "a"
-model = "single_integrator"
-params = { dim = 2 }
-x0 = [0.0, -1.0]
-u_max = 3.0
-task = "F[0,4](norm(a.p - ga) <= 0.5) & G[2,6](norm(a.p - b.p) <= 3)"
-
-[[agents]]
-name = "b"
-model = "single_integrator"
-params = { dim = 2 }
-x0 = [1.0, 1.0]
-task = "G[1,5](norm(b.p - gb) <= 1)"
-
-[[agents]]
-name = "c"
-model = "custom"
-states = ["px", "py"]
-inputs = ["vx", "vy"]
-outputs = { p = ["px", "py"] }
-f = ["-0.1 * px", "0.05 * sin(py)"]
-g = [["1", "0"], ["0", "2 + cos(px)"]]
-x0 = [0.5, 0.5]
-u_min = [-2.0, -1.0]
-u_max = [1.0, 2.0]
-input_weight = [1.0, 2.0]
-task = "F[1,3](norm(c.p - a.p) <= 1.5)"
-"""
+SMALL_SPEC = cbuild.small_team_spec(
+    "small_team", "two single integrators and a custom model with drift")
 
 # Fixed deltas (the paper example's estimates, rounded differently for the _04 variant).
 PAPER_DELTAS = {"r1": 1.345, "r2": 1.415, "r3": 1.415}

@@ -196,8 +196,13 @@ def _barriers(t, series, eps_max: Mapping[str, float], switching) -> Figure:
         _clip(ax, shown, levels)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
+    return _finish_time_axes(fig, axes, t, bool(series))
+
+
+def _finish_time_axes(fig: Figure, axes, t, any_data: bool) -> Figure:
+    """Shared x-axis of the per-agent time plots."""
     axes[-1].set_xlabel("t [s]")
-    if series:
+    if any_data:
         axes[-1].set_xlim(t[0], t[-1])
     else:
         _no_data(axes[0], "no agents in the data")
@@ -287,13 +292,7 @@ def _inputs(t, series) -> Figure:
             ax.plot(t, s.u[:, i], lw=1.2, label=label)
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8, ncol=min(s.u.shape[1], 4))
-    axes[-1].set_xlabel("t [s]")
-    if series:
-        axes[-1].set_xlim(t[0], t[-1])
-    else:
-        _no_data(axes[0], "no agents in the data")
-    fig.tight_layout()
-    return fig
+    return _finish_time_axes(fig, axes, t, bool(series))
 
 
 def _slack(t, series) -> Figure:
