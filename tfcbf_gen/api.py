@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import subprocess
 import sys
@@ -26,6 +27,19 @@ from .spec import Spec, load_spec
 # Python vs C closed-loop tolerances on the states (issue targets): exact QP on both sides,
 # or OSQP on the Python side.
 TOLERANCE = {"tiny": 1e-9, "osqp": 1e-5}
+
+
+def to_json(data) -> str:
+    """Standard JSON (sorted keys): NaN and infinities, which JSON cannot carry, become null."""
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+    return json.dumps(clean(data), sort_keys=True, indent=2, allow_nan=False)
 
 
 def _spec(spec: Spec | str | Path) -> Spec:
@@ -149,7 +163,7 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
 def bounds_report(spec, as_json: bool = False) -> str:
     data = bounds_data(spec)
     if as_json:
-        return json.dumps(data, sort_keys=True, indent=2, allow_nan=False, default=str)
+        return to_json(data)
     lines = []
     for name, e in data["agents"].items():
         p, x = e["paper"], e["exact"]
@@ -296,7 +310,7 @@ def compare_command(spec_path, as_json: bool, qp: str) -> int:
     from .cli import CheckFailed
     data = compare_data(spec_path, qp)
     if as_json:
-        print(json.dumps(data, sort_keys=True, indent=2))
+        print(to_json(data))
     else:
         print(f"Python ({qp} QP) vs C (exact QP), {data['samples']} samples:\n"
               f"  max |x_py - x_c| = {data['max_abs_state_error']:.3e}\n"
@@ -342,7 +356,7 @@ def robustness_report(spec_path, trajectory, as_json: bool) -> str:
         raise
     result = rob(spec, table)
     if as_json:
-        return json.dumps(robustness_json(result), sort_keys=True, indent=2)
+        return to_json(robustness_json(result))
     lines = []
     for name, r in result.items():
         lines.append(f"agent {name}: robustness {r.robustness:.6g} "
