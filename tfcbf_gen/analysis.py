@@ -35,7 +35,7 @@ from .optim import maximise
 from .errors import SpecError
 from .expr import CasadiBackend, evaluate
 from .printer import to_text
-from .spec import predicate_function
+from .spec_tasks import predicate_function
 from .syntax import Call
 
 TRAJECTORY_ITERATIONS = 8

@@ -53,7 +53,8 @@ from .expr import CasadiBackend, evaluate
 from .lowering import Term, lower, switching_instants
 from .optim import maximise
 from .printer import to_text
-from .spec import Agent, Spec, predicate_function
+from .spec import Agent, Spec
+from .spec_tasks import predicate_function
 from .syntax import AgentRef, BinOp, Call, Name, Num, Predicate
 
 BIG = 1e20  # offset that removes a masked term from the smooth minimum
