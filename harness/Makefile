@@ -6,8 +6,9 @@ NAME ?= $(notdir $(abspath $(GEN)))
 BUILD ?= build/$(NAME)
 CC ?= cc
 CFLAGS ?= -O2
-STRICT = -std=c99 -Wall -Wextra -Wpedantic -Wshadow
-CASADI_FLAGS = -std=c99 -Wall -Wextra -Wno-unused-parameter
+# -ffp-contract=off: no fused multiply-add, so the C loop computes what the Python loop does.
+STRICT = -std=c99 -ffp-contract=off -Wall -Wextra -Wpedantic -Wshadow
+CASADI_FLAGS = -std=c99 -ffp-contract=off -Wall -Wextra -Wno-unused-parameter
 
 HERE := $(dir $(abspath $(lastword $(MAKEFILE_LIST))))
 STRICT_SRC = $(GEN)/$(NAME).c $(GEN)/$(NAME)_team.c $(GEN)/tfcbf_step.c $(GEN)/tfcbf_qp.c \

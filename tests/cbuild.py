@@ -18,6 +18,7 @@ RUNTIME_DIR = ROOT / "tfcbf_gen" / "runtime"
 # The flags every runtime/generated C file must compile cleanly with.
 WARNING_FLAGS = [
     "-std=c99",
+    "-ffp-contract=off",
     "-Wall",
     "-Wextra",
     "-Wpedantic",
@@ -118,9 +119,10 @@ def runtime_sources(*names: str) -> list[Path]:
 # ------------------------------------------------------------------ generated folders
 
 # Flags of the generated folders (the Makefile's STRICT and CASADI_FLAGS, plus -Werror).
-STRICT_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion",
+STRICT_FLAGS = ["-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion",
                 "-Wshadow"]
-CASADI_FLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wno-unused-parameter", "-Werror"]
+CASADI_FLAGS = ["-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Wno-unused-parameter",
+                "-Werror"]
 
 
 def require_compiler(name: str) -> str:

@@ -519,3 +519,12 @@ def test_until_sharing_its_eventually_moves_both_parts():
         if t.term.role == "U:right":
             assert t.tstar == ts
     assert a.switching == (ts,)
+
+
+def test_shared_eventually_keeps_a_numeric_t_star_that_fits_both():
+    """A numeric eventually_time is an explicit choice: when it lies in the intersection of
+    the two intervals it becomes the common t* (instead of the 'mid' rule)."""
+    text = SHARED.format(ta="F[2,10](norm(a.p - b.p) <= 1)", tb="F[4,12](norm(b.p - a.p) <= 1)")
+    text = text.replace('name = "a"', 'name = "a"\neventually_time = 5.0', 1)
+    d = build(parse_spec(text))
+    assert d.agent("a").terms[0].tstar == d.agent("b").terms[0].tstar == 5.0

@@ -824,7 +824,7 @@ def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_pa
     half-written new one removed."""
     out = tmp_path / "small_team"
     shutil.copytree(small.folder, out)
-    (out / "manifest.json").write_text("{}\n")
+    (out / "manifest.json").write_text('{"tool": "tfcbf_gen"}\n')  # ours, but stale
     before = _snapshot(out)
     real = Path.write_bytes
     calls = []

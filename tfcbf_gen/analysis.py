@@ -163,10 +163,13 @@ def delta_trajectory(design: Design, qp: str = "tiny", start: dict[str, float] |
             return est, simulate(design, worst, qp), it
         history.append(new)
         deltas = new
-    est = {n: DeltaEstimate("trajectory", v, f"no fixed point after "
-                                             f"{TRAJECTORY_ITERATIONS} simulations")
-           for n, v in deltas.items()}
-    return est, traj, TRAJECTORY_ITERATIONS
+    # No fixed point: report the largest value seen, which bounds the gradient on its own
+    # trajectory at least as well as any iterate (the last input alone may not).
+    worst = {n: max(h[n] for h in history) for n in deltas}
+    est = {n: DeltaEstimate("trajectory", v, f"no fixed point after {TRAJECTORY_ITERATIONS} "
+                                             "simulations; the largest iterate is reported")
+           for n, v in worst.items()}
+    return est, simulate(design, worst, qp), TRAJECTORY_ITERATIONS
 
 
 def resolve_deltas(design: Design, qp: str = "tiny") -> dict[str, DeltaEstimate]:

@@ -211,6 +211,10 @@ def simulate_command(spec_path, backend: str, qp: str, output, plots) -> Path:
     design = barrier.build(spec)
     d = deltas(design, qp)
     out = Path(output) if output else Path("out") / spec.name / "trajectory.csv"
+    if out.is_dir():
+        raise TfcbfError(f"{out} is a directory; give a file name for the trajectory CSV")
+    if plots and Path(plots).exists() and not Path(plots).is_dir():
+        raise TfcbfError(f"{plots} exists and is not a directory; give a folder for the figures")
     if backend == "python":
         from .sim import simulate as run
         traj = run(design, {k: v.value for k, v in d.items()}, qp, progress=True)
@@ -264,13 +268,19 @@ def run_c(design: barrier.Design, delta, out: Path):
     """Run the C closed loop; writes the CSV to ``out`` and returns it as a Table."""
     from .trajio import read_csv
     exe = build_harness(design, delta)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.is_dir():
+        raise TfcbfError(f"{out} is a directory; give a file name for the trajectory CSV")
     tmp = out.with_name(f".{out.name}.tmp")
-    proc = subprocess.run([str(exe), str(tmp)], capture_output=True, text=True)
-    if proc.returncode != 0:
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        proc = subprocess.run([str(exe), str(tmp)], capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise TfcbfError(f"the C harness failed: {proc.stderr.strip()}")
+        os.replace(tmp, out)
+    except OSError as exc:
+        raise TfcbfError(f"cannot write {out}: {exc.strerror or exc}") from None
+    finally:
         tmp.unlink(missing_ok=True)
-        raise TfcbfError(f"the C harness failed: {proc.stderr.strip()}")
-    os.replace(tmp, out)
     return read_csv(out)
 
 
@@ -345,6 +355,19 @@ def generate_command(spec_path, out, check: bool) -> int:
     return 0
 
 
+def _check_columns(table, spec: Spec, filename: str) -> None:
+    """The trajectory has every column the spec's agents need."""
+    for a in spec.agents:
+        needed = ([f"{a.name}.x{i}" for i in range(a.model.n)]
+                  + [f"{a.name}.u{i}" for i in range(a.model.m)] + [f"{a.name}.H", f"{a.name}.eps"])
+        missing = [c for c in needed if c not in table.columns]
+        if missing:
+            exc = SpecError("line 1", f"the trajectory has no column {missing[0]!r} (agent "
+                                      f"'{a.name}' of the spec needs {', '.join(needed)})")
+            exc.filename = filename
+            raise exc
+
+
 def robustness_report(spec_path, trajectory, as_json: bool) -> str:
     from .robustness import robustness as rob, robustness_json
     from .trajio import read_csv
@@ -368,8 +391,14 @@ def robustness_report(spec_path, trajectory, as_json: bool) -> str:
 def plot_command(trajectory, spec, out) -> list[Path]:
     from .plots import plot_all
     from .trajio import read_csv
-    table = read_csv(trajectory)
+    try:
+        table = read_csv(trajectory)
+    except SpecError as exc:
+        exc.filename = str(trajectory)
+        raise
     s = _spec(spec) if spec else None
+    if s is not None:
+        _check_columns(table, s, str(trajectory))
     design = barrier.build(s) if s else None
     paths = plot_all(table, spec=s, design=design, eps_max=None, out_dir=Path(out))
     for p in paths:

@@ -312,13 +312,23 @@ def _with_tstar(term: Term, tstar: float | None, agent: Agent) -> Term:
     return Term(term.operator, term.role, term.predicate, term.kind, term.a, term.b, tstar, off)
 
 
+def _common_tstar(a: float, b: float, *choices) -> float:
+    """t* in [a, b] for two agents' ``(eventually_time, t*)``: a numeric choice that fits
+    the intersection wins; otherwise the first named rule (default "mid") on [a, b]."""
+    from .lowering import eventually_time
+    for rule, tstar in choices:
+        if not isinstance(rule, str) and a <= tstar <= b:
+            return tstar
+    rules = [rule for rule, _ in choices if isinstance(rule, str)]
+    return eventually_time(a, b, rules[0] if rules else "mid")
+
+
 def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
     """Eventually terms that two agents share get one common t* (theory.md §7.2).
 
     Two terms are "the same" when their predicate functions agree on random states of the
     whole team (||p1 + g1 - p2|| and ||p2 - g1 - p1|| are).  The common t* is the
     ``eventually_time`` rule applied to the intersection of their intervals."""
-    from .lowering import eventually_time
     names = tuple(a.name for a in spec.agents)
     xs, _, lookup = _symbols(spec, names)
     rng = np.random.default_rng(1)
@@ -340,8 +350,8 @@ def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
             a, b = max(tu.a, tv.a), min(tu.b, tv.b)
             if a > b:
                 continue  # disjoint intervals: no common t* exists; each keeps its own
-            ts = eventually_time(a, b, au.barrier.eventually_time
-                                 if isinstance(au.barrier.eventually_time, str) else "mid")
+            ts = _common_tstar(a, b, (au.barrier.eventually_time, tu.tstar),
+                               (av.barrier.eventually_time, tv.tstar))
             override.setdefault(au.name, {})[iu] = ts
             override.setdefault(av.name, {})[iv] = ts
     return override

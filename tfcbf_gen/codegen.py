@@ -206,11 +206,29 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     return files
 
 
+def _is_generated_folder(out: Path) -> bool:
+    """An empty folder, or one that a previous generation wrote (it has our manifest)."""
+    entries = list(out.iterdir())
+    if not entries:
+        return True
+    try:
+        return json.loads((out / "manifest.json").read_text()).get("tool") == "tfcbf_gen"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
 def write_folder(files: dict[str, bytes], out: Path) -> None:
-    """Replace ``out`` by exactly ``files``, atomically (build beside it, then swap)."""
+    """Replace ``out`` by exactly ``files``, atomically (build beside it, then swap).
+
+    ``out`` must be absent, empty, or a folder an earlier generation wrote: a folder holding
+    anything else (a firmware source tree, say) is refused rather than replaced."""
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise TfcbfError(f"{out} exists and is not a directory; give a folder for the C files")
+    if out.is_dir() and not _is_generated_folder(out):
+        raise TfcbfError(f"{out} is not empty and was not written by tfcbf-gen (no manifest."
+                         "json of ours); generation replaces the whole folder, so give a new "
+                         "or empty folder")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
@@ -218,6 +236,9 @@ def write_folder(files: dict[str, bytes], out: Path) -> None:
         raise TfcbfError(f"cannot create {out}: {exc.strerror or exc}") from None
     old = None
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a generated folder is ordinary
         for rel, data in files.items():
             (tmp / rel).write_bytes(data)
         if out.exists():

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .barrier import AgentBarrier
+from .errors import TfcbfError
 from .fastfn import Evaluator
 from .models import dynamics_function
 from .qp import make_qp
@@ -70,8 +71,11 @@ class Controller:
     def step(self, xbar: np.ndarray, t: float) -> StepResult:
         b = self.barrier
         mask = b.mask(t)
-        if not mask.any():
-            return StepResult(np.zeros(self.m), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
+        if not math.isfinite(t):
+            raise TfcbfError(f"agent {b.agent.name}: the time t = {t} is not finite")
+        if not mask.any():  # task discharged: the input closest to 0 in the box
+            u0 = [lo if lo > 0.0 else (hi if hi < 0.0 else 0.0) for lo, hi in zip(self.lb, self.ub)]
+            return StepResult(np.array(u0), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
         H_, dk_, dbar_, dt_ = self._barrier(xbar, t, mask)
         H, dHdt = float(H_[0]), float(dt_[0])
         dk = dk_.tolist()

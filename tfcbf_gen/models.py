@@ -16,7 +16,7 @@ Built-in models:
 * ``custom``: ``f`` and ``g`` given as expressions over the state names, the spec's
   constants and the model's ``params``.
 
-The plant-only coupling ``c_k(x)`` (``[coupling]``) lives in :mod:`tfcbf_gen.coupling`.
+The plant-only coupling ``c_k(x)`` (``[coupling]``) is built in :func:`tfcbf_gen.sim.plant_function`.
 """
 
 from __future__ import annotations

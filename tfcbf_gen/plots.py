@@ -38,6 +38,7 @@ from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
 from matplotlib.path import Path as MplPath
 
+from .errors import TfcbfError
 from .trajio import Table
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -87,7 +88,11 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
         heading_every = _round_step((t[-1] - t[0]) / 9.0)
     switching = {b.agent.name: tuple(b.switching) for b in design.agents} if design else {}
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # e.g. a file of that name
+        raise TfcbfError(f"cannot create the figure folder {out}: "
+                         f"{exc.strerror or exc}") from None
     figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching)),
                ("paths.png", _paths(t, series, heading_every)),
                ("inputs.png", _inputs(t, series)),

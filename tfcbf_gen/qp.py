@@ -67,6 +67,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .errors import TfcbfError
+
 __all__ = [
     "QPSolution",
     "QPError",
@@ -112,7 +114,7 @@ STATUS_MESSAGES = {
 _INF = math.inf
 
 
-class QPError(Exception):
+class QPError(TfcbfError):
     """The QP could not be solved: bad input, overflow, or a solver failure.
 
     ``status`` is the runtime status code (``STATUS_*``) or, for OSQP

@@ -28,6 +28,7 @@ import numpy as np
 from .barrier import Design
 from .controller import Controller
 from .fastfn import Evaluator
+from .errors import TfcbfError
 from .spec import Spec
 
 
@@ -163,7 +164,8 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
         if i < nsteps:
             x = step(F, x, np.concatenate(us), spec.dt)
             if not np.all(np.isfinite(x)):
-                raise FloatingPointError(f"the state became non-finite at t = {t + spec.dt:g}")
+                raise TfcbfError(f"the closed loop diverged: the state became non-finite at "
+                                 f"t = {t + spec.dt:g} s")
         bar.update(i)
     bar.close()
     secs = time.perf_counter() - t0

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SpecError
+from .errors import SpecError, TfcbfError
 
 
 @dataclass(frozen=True)
@@ -53,8 +53,13 @@ def _fmt(v: float) -> str:
 def write_csv(path: str | Path, columns: list[str], data: np.ndarray) -> None:
     """Write atomically: a partial file never replaces an existing one."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".csv", dir=path.parent)
+    if path.is_dir():
+        raise TfcbfError(f"{path} is a directory; give a file name for the trajectory CSV")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".csv", dir=path.parent)
+    except OSError as exc:
+        raise TfcbfError(f"cannot write {path}: {exc.strerror or exc}") from None
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(",".join(columns) + "\n")
@@ -74,14 +79,16 @@ def read_csv(path: str | Path) -> Table:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise SpecError("", f"cannot read the trajectory: {exc}") from None
-    lines = [ln for ln in text.splitlines() if ln.strip()]
+    lines = [(i, ln) for i, ln in enumerate(text.splitlines(), start=1) if ln.strip()]
     if not lines:
         raise SpecError("", "the trajectory file is empty")
-    columns = tuple(c.strip() for c in lines[0].split(","))
+    first, header = lines[0]
+    columns = tuple(c.strip() for c in header.split(","))
     if not columns or columns[0] != "t" or len(set(columns)) != len(columns):
-        raise SpecError("line 1", "the header must start with 't' and name each column once")
+        raise SpecError(f"line {first}", "the header must start with 't' and name each column "
+                                         "once")
     rows = []
-    for i, ln in enumerate(lines[1:], start=2):
+    for i, ln in lines[1:]:
         cells = ln.split(",")
         if len(cells) != len(columns):
             raise SpecError(f"line {i}", f"{len(cells)} values for {len(columns)} columns")

@@ -5,9 +5,10 @@ project(paper_example C)
 
 # C_EXTENSIONS OFF: -std=c99, not gnu99 (gnu modes let gcc contract a*b+c into an FMA,
 # which breaks the bit-for-bit agreement with the Python reference; see tfcbf_qp.h).
-set(TFCBF_STRICT_FLAGS -Wall -Wextra -Wpedantic -Wconversion -Wshadow)
+# -ffp-contract=off likewise keeps every compiler (clang contracts by default) from fusing.
+set(TFCBF_STRICT_FLAGS -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion -Wshadow)
 # CasADi-generated files: unused-parameter and conversion warnings are CasADi's style.
-set(TFCBF_CASADI_FLAGS -Wall -Wextra -Wno-unused-parameter)
+set(TFCBF_CASADI_FLAGS -ffp-contract=off -Wall -Wextra -Wno-unused-parameter)
 
 add_library(paper_example_controller STATIC
     paper_example.c tfcbf_step.c tfcbf_qp.c tfcbf_status.c paper_example_fns.c)

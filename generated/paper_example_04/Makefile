@@ -4,9 +4,11 @@
 CC ?= cc
 AR ?= ar
 CFLAGS ?= -O2
-STRICT = -std=c99 -Wall -Wextra -Wpedantic -Wconversion -Wshadow
+# -ffp-contract=off: no fused multiply-add, so the C computes exactly what the Python
+# reference computes (bit-for-bit closed-loop parity; clang contracts by default).
+STRICT = -std=c99 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion -Wshadow
 # CasADi-generated files: unused-parameter and conversion warnings are CasADi's style.
-CASADI_FLAGS = -std=c99 -Wall -Wextra -Wno-unused-parameter
+CASADI_FLAGS = -std=c99 -ffp-contract=off -Wall -Wextra -Wno-unused-parameter
 
 CONTROLLER = paper_example_04.o tfcbf_step.o tfcbf_qp.o tfcbf_status.o
 FNS = paper_example_04_fns.o

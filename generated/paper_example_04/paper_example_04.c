@@ -49,9 +49,14 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    if (!TFCBF_ISFINITE(t)) {
+        return TFCBF_ERR_NONFINITE;
+    }
     if (tfcbf_mask(3, paper_example_04_r1_deactivation, t, mask) == 0) {
+        /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
-            u[i] = TFCBF_R(0.0);
+            u[i] = paper_example_04_r1_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r1_u_min[i]
+                 : (paper_example_04_r1_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r1_u_max[i] : TFCBF_R(0.0));
         }
         *eps = TFCBF_R(0.0);
         *H = TFCBF_INF;
@@ -118,9 +123,14 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    if (!TFCBF_ISFINITE(t)) {
+        return TFCBF_ERR_NONFINITE;
+    }
     if (tfcbf_mask(3, paper_example_04_r2_deactivation, t, mask) == 0) {
+        /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
-            u[i] = TFCBF_R(0.0);
+            u[i] = paper_example_04_r2_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r2_u_min[i]
+                 : (paper_example_04_r2_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r2_u_max[i] : TFCBF_R(0.0));
         }
         *eps = TFCBF_R(0.0);
         *H = TFCBF_INF;
@@ -187,9 +197,14 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    if (!TFCBF_ISFINITE(t)) {
+        return TFCBF_ERR_NONFINITE;
+    }
     if (tfcbf_mask(3, paper_example_04_r3_deactivation, t, mask) == 0) {
+        /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
-            u[i] = TFCBF_R(0.0);
+            u[i] = paper_example_04_r3_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r3_u_min[i]
+                 : (paper_example_04_r3_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r3_u_max[i] : TFCBF_R(0.0));
         }
         *eps = TFCBF_R(0.0);
         *H = TFCBF_INF;

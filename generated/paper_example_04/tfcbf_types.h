@@ -52,7 +52,8 @@ typedef double tfcbf_real;
 typedef enum tfcbf_status {
     /* success */
     TFCBF_OK = 0,
-    /* success, no barrier term active: u = clip(u_nom), eps = 0 */
+    /* success, no barrier term active: u = the point of the box closest to 0, eps = 0,
+       H = +inf */
     TFCBF_INACTIVE = 1,
     /* errors */
     TFCBF_ERR_ARG = -1,       /* NULL pointer or dimension <= 0 */
