@@ -121,3 +121,13 @@ def test_inactive_step_returns_the_box_point_closest_to_zero():
     r = ctrl.step(np.zeros(2), 3.0)  # after the only interval [0, 2]
     assert r.status == STATUS_INACTIVE and r.H == np.inf
     assert r.u.tolist() == [0.5, 0.0]  # u_min[0] = 0.5 > 0: 0 is outside the box
+
+
+@pytest.mark.parametrize("dt", ["5e-324", "1e-300"])
+def test_absurdly_small_periods_are_refused_briefly(tmp_path, dt):
+    """horizon / dt overflows to inf for 5e-324; the message stays one short line."""
+    path = tmp_path / "dt.toml"
+    path.write_text(f'name = "x"\n[time]\nhorizon = 90.0\ndt = {dt}\n')
+    proc = run("check", path)
+    assert proc.returncode == 2 and "time.dt" in proc.stderr and "limit is 10,000,000" in proc.stderr
+    assert len(proc.stderr) < 200

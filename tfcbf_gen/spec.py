@@ -213,11 +213,11 @@ def _time(t: dict) -> tuple[float, float, str]:
     if dt > horizon:
         raise SpecError("time.dt", f"the period {dt} is longer than the horizon {horizon}")
     steps = horizon / dt
+    if steps > 10_000_000:  # also catches an overflow to inf
+        raise SpecError("time.dt", f"{steps:.3g} periods; the limit is 10,000,000")
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise SpecError("time.dt", f"the horizon {horizon} is not a whole number of periods "
                                    f"of {dt} s")
-    if round(steps) > 10_000_000:
-        raise SpecError("time.dt", f"{round(steps)} periods; the limit is 10,000,000")
     integrator = choice(t.get("integrator", "rk4"), "time.integrator", ("rk4", "euler"))
     return horizon, dt, integrator
 
