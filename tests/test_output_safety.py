@@ -131,3 +131,16 @@ def test_absurdly_small_periods_are_refused_briefly(tmp_path, dt):
     proc = run("check", path)
     assert proc.returncode == 2 and "time.dt" in proc.stderr and "limit is 10,000,000" in proc.stderr
     assert len(proc.stderr) < 200
+
+
+def test_constant_subexpressions_without_a_finite_value_are_refused():
+    """Found by fuzzing: 1 / (0)^-1 and sqrt(-1) * x evaluated to inf/nan with a numpy
+    warning instead of a located error."""
+    for task, caret in (("G[0,1](a.p[0] <= 1 / (0)^-1)", "(0)^-1"),
+                        ("G[0,1](sqrt(-1) * a.p[0] <= 2)", "sqrt(-1)")):
+        text = SINGLE.replace('task = "F[0,2](norm(a.p - [1, 0]) <= 0.5)"', f'task = "{task}"')
+        with pytest.raises(SpecError) as err:
+            parse_spec(text)
+        assert "no finite value" in err.value.what
+        loc = err.value.location
+        assert loc.text[loc.start:loc.end] == caret

@@ -259,8 +259,13 @@ _ANALYSE: dict[type, Callable[[Expr, Scope], Info]] = {
 
 
 def _const_value(node: Expr, scope: Scope) -> np.ndarray:
-    """The value of a constant expression: a 1-D array of its components."""
-    return evaluate(node, NUMPY, lambda n: NUMPY.constant(scope.constants[n.name])).ravel()
+    """The value of a constant expression: a 1-D array of its components (finite)."""
+    with np.errstate(all="ignore"):
+        value = evaluate(node, NUMPY, lambda n: NUMPY.constant(scope.constants[n.name])).ravel()
+    if not np.all(np.isfinite(value)):
+        raise scope.error(node, "this constant expression has no finite value "
+                                f"({', '.join(str(v) for v in value)})")
+    return value
 
 
 def _const_scalar(node: Expr, scope: Scope) -> float:
