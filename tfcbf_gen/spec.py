@@ -324,12 +324,14 @@ def _analysis(t: dict) -> Analysis:
             if not l < h:
                 raise SpecError(f"analysis.domain.upper[{i}]", f"must exceed lower[{i}] = {l}")
         values["domain_lower"], values["domain_upper"] = lo, hi
-    for key in ("samples", "seed", "rho_grid"):
+    # (lowest, highest): sampling and the time grid cost memory and solver time linearly
+    ranges = {"samples": (2, 1_000_000), "seed": (0, 2**63 - 1), "rho_grid": (2, 10_000)}
+    for key, (lo, hi) in ranges.items():
         if key in t:
             v = t[key]
-            if isinstance(v, bool) or not isinstance(v, int) or v < (0 if key == "seed" else 2):
-                raise SpecError(f"analysis.{key}", f"expected a whole number >= "
-                                                   f"{0 if key == 'seed' else 2}, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise SpecError(f"analysis.{key}", f"expected a whole number from {lo} to "
+                                                   f"{hi:,}, got {v!r}")
             values[key] = v
     if "k" in t:
         x = number(t["k"], "analysis.k")
