@@ -144,3 +144,12 @@ def test_constant_subexpressions_without_a_finite_value_are_refused():
         assert "no finite value" in err.value.what
         loc = err.value.location
         assert loc.text[loc.start:loc.end] == caret
+
+
+def test_bounds_that_overflow_double_precision_are_a_clean_error(tmp_path):
+    """Found by fuzzing: the paper's eps_max = c^mu overflowed (exit 3)."""
+    path = tmp_path / "ovf.toml"
+    path.write_text(SINGLE.replace("delta = 0.1", "delta = 1e5\nmu = 100.0"))
+    proc = run("bounds", path)
+    assert proc.returncode == 2 and "cannot be computed in double precision" in proc.stderr
+    assert "internal error" not in proc.stderr

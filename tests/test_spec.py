@@ -190,13 +190,15 @@ def test_interval_on_a_later_line_of_the_task():
 
 
 @pytest.mark.parametrize("where_table, value", [("defaults", "1.0"), ("defaults", "0.5"),
-                                                ("defaults", "-4")])
-def test_mu_must_exceed_one(where_table, value):
-    refused(mini(tables=f"[defaults]\nmu = {value}\n"), "defaults.mu", "mu must be > 1")
+                                                ("defaults", "-4"), ("defaults", "100.5"),
+                                                ("defaults", "1e6")])
+def test_mu_must_lie_in_one_to_hundred(where_table, value):
+    """mu > 100 also overflowed c^mu in the paper's bounds (found by fuzzing)."""
+    refused(mini(tables=f"[defaults]\nmu = {value}\n"), "defaults.mu", "mu must lie in (1, 100]")
 
 
 def test_mu_per_agent():
-    refused(mini(b="mu = 1\n"), "agents[1].mu", "mu must be > 1 (gamma_2 = 1 - 1/mu > 0)")
+    refused(mini(b="mu = 1\n"), "agents[1].mu", "mu must lie in (1, 100] (gamma_2 = 1 - 1/mu > 0")
 
 
 @pytest.mark.parametrize("key", ["alpha", "beta", "eta", "slack_weight"])

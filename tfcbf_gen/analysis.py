@@ -32,7 +32,7 @@ from . import fixedtime
 from .barrier import AgentBarrier, Design, _domain_box
 from .controller import rho
 from .optim import maximise
-from .errors import SpecError
+from .errors import SpecError, TfcbfError
 from .expr import CasadiBackend, evaluate
 from .printer import to_text
 from .spec_tasks import predicate_function
@@ -310,8 +310,13 @@ def nonempty(design: Design, ab: AgentBarrier) -> Check:
 def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
     t = ab.agent.tuning
     an = design.spec.analysis
-    paper = fixedtime.paper_bounds(t.alpha, t.beta, t.mu, delta, an.k)
-    exact = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, delta, an.target_factor)
+    try:
+        paper = fixedtime.paper_bounds(t.alpha, t.beta, t.mu, delta, an.k)
+        exact = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, delta, an.target_factor)
+    except (OverflowError, ValueError) as exc:
+        raise TfcbfError(f"agent {ab.agent.name}: the fixed-time bounds for alpha = {t.alpha:g}, "
+                         f"beta = {t.beta:g}, mu = {t.mu:g}, delta = {delta:g} cannot be "
+                         f"computed in double precision ({exc})") from None
     out = {"paper": {"branch": paper.branch, "eps_max": paper.eps_max, "T": paper.T},
            "exact": {"V_star": exact.V_star, "target": exact.target, "T": exact.T}}
     out["guarantee"] = guarantee(ab, exact.T, exact.target)

@@ -242,8 +242,9 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
         w = f"{where}.{key}"
         if key == "mu":
             x = number(v, w)
-            if x <= 1:
-                raise SpecError(w, f"mu must be > 1 (gamma_2 = 1 - 1/mu > 0), got {x!r}")
+            if not 1 < x <= 100:
+                raise SpecError(w, f"mu must lie in (1, 100] (gamma_2 = 1 - 1/mu > 0; beyond 100 "
+                                   f"both exponents are within 1 % of 1), got {x!r}")
             values[key] = x
         elif key in ("alpha", "beta", "eta", "slack_weight"):
             values[key] = positive(v, w)
