@@ -446,7 +446,7 @@ def test_unknown_keys_refused(edit, where, allowed):
     key = where.rsplit(".", 1)[-1]
     err = refused(mini(**edit), where, f"unknown key '{key}'")
     if allowed:
-        assert f"(allowed here: " in err.what and allowed in err.what
+        assert "(allowed here: " in err.what and allowed in err.what
 
 
 # ------------------------------------------------------------------------- agent names

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from . import fixedtime
-from .barrier import AgentBarrier, Design, _domain_box
+from .barrier import AgentBarrier, Design, domain_box, stacked_symbols
 from .controller import rho
 from .optim import maximise
 from .errors import SpecError, TfcbfError
@@ -75,8 +75,7 @@ def _grad_columns(ab: AgentBarrier, gradient: str) -> np.ndarray:
 
 def delta_analytic(design: Design, ab: AgentBarrier) -> DeltaEstimate:
     spec, agent = design.spec, ab.agent
-    from .barrier import _symbols
-    xs, _, lookup = _symbols(spec, ab.neighbours)
+    xs, _, lookup = stacked_symbols(spec, ab.neighbours)
     cols = _grad_columns(ab, spec.analysis.delta_gradient)
     worst = 0.0
     for d in ab.terms:
@@ -106,7 +105,7 @@ def delta_sampled(design: Design, ab: AgentBarrier) -> DeltaEstimate:
     spec = design.spec
     an = spec.analysis
     rng = np.random.default_rng(an.seed)
-    lo, hi = _domain_box(spec, ab.neighbours)
+    lo, hi = domain_box(spec, ab.neighbours)
     lo = np.where(np.isfinite(lo), lo, -math.pi)
     hi = np.where(np.isfinite(hi), hi, math.pi)
     n = an.samples
@@ -240,7 +239,7 @@ def barrier_tops(design: Design, ab: AgentBarrier) -> list[tuple[float, float, f
     """``(t, H_max(t), dH/dt at the maximiser)`` on a grid of [0, s_last] (midpoints, away
     from the switching instants); H_max(t) = max_xbar H over the domain box (concave)."""
     spec = design.spec
-    lo, hi = _domain_box(spec, ab.neighbours)
+    lo, hi = domain_box(spec, ab.neighbours)
     xs = ca.SX.sym("x", ab.nbar)
     t_sym, mask_sym = ca.SX.sym("t"), ca.SX.sym("mask", ab.p)
     H_sym = ab.function(xs, t_sym, mask_sym)[0]
@@ -286,7 +285,7 @@ def nonempty(design: Design, ab: AgentBarrier) -> Check:
     which min_j (h_j - gamma_inf^j) > ln(p)/eta implies.  The margin is the max of the
     left-hand side over the domain box (a smooth concave maximisation)."""
     spec = design.spec
-    lo, hi = _domain_box(spec, ab.neighbours)
+    lo, hi = domain_box(spec, ab.neighbours)
     xs = ca.SX.sym("x", ab.nbar)
     h = ab.h_function(xs)
     worst, where = math.inf, ""

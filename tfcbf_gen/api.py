@@ -20,7 +20,6 @@ from pathlib import Path
 
 from . import analysis, barrier, codegen
 from .errors import SpecError, TfcbfError
-from .lowering import switching_instants
 from .printer import format_number, to_text
 from .spec import Spec, load_spec
 
@@ -117,8 +116,7 @@ def check_report(spec: Spec | str | Path) -> str:
                          f"{d.gamma_inf:.6g}, l = {d.decay:.6g}, t* = {d.tstar:g}, "
                          f"active for t <= {d.term.deactivation:g}")
         lines.append("  switching instants: "
-                     + ", ".join(format_number(s) for s in switching_instants(
-                         tuple(d.term for d in ab.terms))))
+                     + ", ".join(format_number(s) for s in ab.switching))
         lines.append("")
     for w in design.warnings:
         lines.append(f"warning: {w}")

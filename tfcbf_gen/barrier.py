@@ -55,7 +55,7 @@ from .optim import maximise
 from .printer import to_text
 from .spec import Agent, Spec
 from .spec_tasks import predicate_function
-from .syntax import AgentRef, BinOp, Call, Name, Num, Predicate
+from .syntax import AgentRef, BinOp, Call, Name, Num, Predicate, children
 
 BIG = 1e20  # offset that removes a masked term from the smooth minimum
 
@@ -144,7 +144,7 @@ class Design:
 # ------------------------------------------------------------------------------- building
 
 
-def _symbols(spec: Spec, names: tuple[str, ...]):
+def stacked_symbols(spec: Spec, names: tuple[str, ...]):
     """A stacked SX state for ``names`` and a lookup for agent references into it."""
     blocks, offsets, off = {}, [], 0
     xs = ca.SX.sym("xbar", sum(spec.agent(n).model.n for n in names))
@@ -176,15 +176,7 @@ def _squared_form(pred: Predicate):
 def _has_agent(node) -> bool:
     if isinstance(node, AgentRef):
         return True
-    return any(_has_agent(c) for c in _expr_children(node))
-
-
-def _expr_children(node):
-    for name in ("left", "right", "operand", "base"):
-        if hasattr(node, name):
-            yield getattr(node, name)
-    yield from getattr(node, "args", ())
-    yield from getattr(node, "items", ())
+    return any(_has_agent(c) for c in children(node))
 
 
 def predicate_expr(pred: Predicate, form: str):
@@ -209,7 +201,15 @@ def _sup(h: ca.SX, xs: ca.SX, lower: np.ndarray, upper: np.ndarray, where: str, 
     return value, x
 
 
-def _domain_box(spec: Spec, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+def xbar_map(spec: Spec, names: tuple[str, ...]) -> list[int]:
+    """Indices into the team state (agents stacked in spec order) of the stacked state of
+    ``names``: how xbar_k is gathered from x, in Python, in the manifest and in C."""
+    starts = np.cumsum([0] + [a.model.n for a in spec.agents])
+    offset = {a.name: int(starts[i]) for i, a in enumerate(spec.agents)}
+    return [offset[n] + i for n in names for i in range(spec.agent(n).model.n)]
+
+
+def domain_box(spec: Spec, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = [], []
     for n in names:
         model = spec.agent(n).model
@@ -249,7 +249,7 @@ def _gamma_parameters(term: Term, r: float, h0: float, p: int, agent: Agent, whe
 def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | None = None
                 ) -> AgentBarrier:
     names = agent.neighbours
-    xs, offsets, lookup = _symbols(spec, names)
+    xs, offsets, lookup = stacked_symbols(spec, names)
     own_off = offsets[names.index(agent.name)]
     own = slice(own_off, own_off + agent.model.n)
     where = f"agents[{agent.index}].task"
@@ -271,7 +271,7 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
     exprs = [predicate_expr(t.predicate, agent.barrier.predicate_form) for t in terms]
     hs = [evaluate(e, backend, lookup) for e in exprs]
     h_fn = ca.Function("h", [xs], [ca.vertcat(*hs)])
-    lo, hi = _domain_box(spec, names)
+    lo, hi = domain_box(spec, names)
     x0bar = np.concatenate([np.asarray(spec.agent(n).x0) for n in names])
     h0 = np.asarray(h_fn(x0bar), dtype=float).ravel()
     p = len(terms)
@@ -330,7 +330,7 @@ def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
     whole team (||p1 + g1 - p2|| and ||p2 - g1 - p1|| are).  The common t* is the
     ``eventually_time`` rule applied to the intersection of their intervals."""
     names = tuple(a.name for a in spec.agents)
-    xs, _, lookup = _symbols(spec, names)
+    xs, _, lookup = stacked_symbols(spec, names)
     rng = np.random.default_rng(1)
     samples = rng.uniform(-5, 5, size=(8, int(xs.numel())))
     found: list[tuple[np.ndarray, Agent, int, Term]] = []

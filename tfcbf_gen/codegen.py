@@ -23,11 +23,10 @@ from pathlib import Path
 from string import Template
 
 import casadi as ca
-import numpy as np
 
 from . import __version__
 from .analysis import DeltaEstimate
-from .barrier import AgentBarrier, Design
+from .barrier import AgentBarrier, Design, xbar_map
 from .errors import TfcbfError
 from .models import dynamics_function
 from .sim import plant_function
@@ -112,12 +111,10 @@ def _agent_code(code: AgentCode) -> tuple[str, str]:
 
 def _team_code(design: Design, codes: list[AgentCode], plant: ca.Function) -> str:
     spec = design.spec
-    starts = np.cumsum([0] + [a.model.n for a in spec.agents])
-    offset = {a.name: int(starts[i]) for i, a in enumerate(spec.agents)}
     maps, rows = [], []
     for code in codes:
         b = code.barrier
-        idx = [offset[n] + i for n in b.neighbours for i in range(spec.agent(n).model.n)]
+        idx = xbar_map(spec, b.neighbours)
         maps.append(f"static const int {code.prefix}_xbar_map[{len(idx)}] = "
                     f"{{{', '.join(map(str, idx))}}};")
         rows.append(f"    {{.name = \"{b.agent.name}\", .n = {b.agent.model.n}, "
@@ -138,8 +135,6 @@ def _json_number(v: float):
 
 def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
     spec = design.spec
-    starts = np.cumsum([0] + [a.model.n for a in spec.agents])
-    offset = {a.name: int(starts[i]) for i, a in enumerate(spec.agents)}
     agents = []
     for code in codes:
         b, a = code.barrier, code.barrier.agent
@@ -147,7 +142,7 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
         agents.append({
             "name": a.name, "model": a.model.kind, "n": a.model.n, "m": a.model.m,
             "nbar": b.nbar, "neighbours": list(b.neighbours), "own_offset": b.own.start,
-            "xbar_map": [offset[n] + i for n in b.neighbours for i in range(spec.agent(n).model.n)],
+            "xbar_map": xbar_map(spec, b.neighbours),
             "step_function": f"{code.prefix}_step", "barrier_function": f"{code.prefix}_barrier",
             "delta": code.delta.value, "delta_method": code.delta.method,
             "alpha": t.alpha, "beta": t.beta, "mu": t.mu, "eta": t.eta, "c_tilde": t.c_tilde,

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from .errors import Location, SpecError
 from .syntax import (
     AgentRef, Always, BinOp, Call, Eventually, Expr, Index, Interval, Name, Neg, Num,
-    Predicate, Psi, Task, Until, Vector,
+    Predicate, Psi, Task, Until, Vector, children,
 )
 
 MAX_TEXT = 65_536  # characters in one formula or expression
@@ -407,24 +407,6 @@ class _Parser:
         return Name(tok.text, (tok.start, tok.end))
 
 
-def _children(node) -> tuple:
-    if isinstance(node, Task):
-        return node.operators
-    if isinstance(node, (Always, Eventually)):
-        return node.psi
-    if isinstance(node, Until):
-        return node.left + node.right
-    if isinstance(node, Predicate):
-        return (node.lhs, node.rhs)
-    if isinstance(node, (Index, Neg)):
-        return (node.base if isinstance(node, Index) else node.operand,)
-    if isinstance(node, BinOp):
-        return (node.left, node.right)
-    if isinstance(node, (Call, Vector)):
-        return node.args if isinstance(node, Call) else node.items
-    return ()
-
-
 def _check_tree_depth(root, text: str, where: str) -> None:
     """Refuse trees too deep for the recursive consumers (printer, evaluators)."""
     stack = [(root, 1)]
@@ -435,7 +417,7 @@ def _check_tree_depth(root, text: str, where: str) -> None:
             raise SpecError(Location(where, text, start, max(end, start + 1)),
                             f"the expression tree is more than {MAX_TREE_DEPTH} levels deep "
                             "(a chain a + b + c + ... counts one level per term); split it up")
-        stack.extend((child, depth + 1) for child in _children(node))
+        stack.extend((child, depth + 1) for child in children(node))
 
 
 def parse_task(text: str, where: str) -> Task:

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .barrier import Design
+from .barrier import Design, xbar_map
 from .controller import Controller
 from .fastfn import Evaluator
 from .errors import TfcbfError
@@ -134,8 +134,7 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
     sizes = [a.model.n for a in spec.agents]
     starts = np.cumsum([0] + sizes)
     slots = {a.name: slice(starts[i], starts[i + 1]) for i, a in enumerate(spec.agents)}
-    picks = [np.concatenate([np.arange(slots[n].start, slots[n].stop) for n in b.neighbours])
-             for b in design.agents]
+    picks = [np.array(xbar_map(spec, b.neighbours)) for b in design.agents]
     nsteps = spec.steps
     N = nsteps + 1
     x = np.concatenate([np.asarray(a.x0, dtype=float) for a in spec.agents])

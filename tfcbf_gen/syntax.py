@@ -149,6 +149,29 @@ class Task:
     span: Span = _span()
 
 
+def children(node) -> tuple:
+    """The direct sub-trees of any node (formulas and expressions), in source order."""
+    if isinstance(node, Task):
+        return node.operators
+    if isinstance(node, (Always, Eventually)):
+        return node.psi
+    if isinstance(node, Until):
+        return node.left + node.right
+    if isinstance(node, Predicate):
+        return (node.lhs, node.rhs)
+    if isinstance(node, Index):
+        return (node.base,)
+    if isinstance(node, Neg):
+        return (node.operand,)
+    if isinstance(node, BinOp):
+        return (node.left, node.right)
+    if isinstance(node, Call):
+        return node.args
+    if isinstance(node, Vector):
+        return node.items
+    return ()
+
+
 # Functions an expression may call, with their number of arguments.
 FUNCTIONS: dict[str, int] = {
     "norm": 1,
