@@ -1,0 +1,394 @@
+r"""The per-agent QP with several rows: the task row (softened by ``eps``) and hard rows.
+
+Problem (``runtime/tfcbf_qpn.h`` states it in full)::
+
+    min_{u, eps}  1/2 sum_i q_i (u_i - unom_i)^2 + 1/2 p eps^2
+    s.t.          A_0 . u + eps >= c_0,    A_k . u >= c_k  (k = 1..r, hard),
+                  lb <= u <= ub,           eps >= 0.
+
+Method: the dual active-set method of Goldfarb and Idnani (1983) on ``z = (u, eps)`` with
+``D = diag(q, p)``, started at the box-clipped nominal input.  Each iteration adds the
+most violated constraint ``p`` along ``dz = D^-1 (g_p - G_W^T r)``,
+``(G_W D^-1 G_W^T) r = G_W D^-1 g_p`` (an LDL^T factorisation, re-formed every
+iteration), or drops the constraint whose multiplier would turn negative first; ``z`` is
+recomputed from the multipliers (``z = znom + D^-1 G_W^T lam``).  Every full step raises
+the dual objective strictly, so no active set recurs: at most
+``(n + 1) sum_{k <= n} C(N, k)`` iterations for ``n = m + 1`` variables and ``N`` finite
+constraints (the cap :func:`iteration_cap`; only a rounding-induced cycle could reach it).
+
+Infeasible hard rows (within the box): status ``STATUS_INFEASIBLE`` (2, not an error) and
+the solution of the fallback ``min 1/2 sum q_i (u_i - unom_i)^2 + 1/2 p sum s_k^2``,
+``A_k u + s_k >= c_k``, ``s >= 0``, in the box (task row dropped); ``eps = max(0, c_0 -
+A_0 u)``.
+
+:func:`solve_rows` is the Python twin of ``tfcbf_qpn_solve`` (runtime/tfcbf_qpn.c): Python
+floats, the same operations in the same order, so the two agree bit for bit.  No numpy in
+the arithmetic (its summation order differs).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .qp import (STATUS_ERR_ARG, STATUS_ERR_BOUNDS, STATUS_ERR_NONFINITE, STATUS_ERR_NUMERIC,
+                 STATUS_ERR_WEIGHT, STATUS_MESSAGES, STATUS_OK, QPError)
+
+STATUS_INFEASIBLE = 2  # TFCBF_QPN_INFEASIBLE
+INFEASIBLE_MESSAGE = "ok, hard rows infeasible within the input box: least-violation input"
+TOL = 1e-13  # TFCBF_QPN_TOL (double build)
+DEP = 1e-13  # TFCBF_QPN_DEP
+CHECK = 1e-9  # TFCBF_QPN_CHECK
+_INF = math.inf
+_INFEASIBLE, _NUMERIC = 1, 2
+
+
+@dataclass(frozen=True)
+class RowsSolution:
+    """``u`` (m,), ``eps``, ``lam`` (r + 1,) multipliers of the rows, ``status``, ``iters``."""
+
+    u: np.ndarray
+    eps: float
+    lam: np.ndarray
+    status: int
+    iters: int
+
+
+class _Problem:
+    """n variables, ng general rows ``G z >= b`` (row-major lists), bounds ``zl <= z <= zu``."""
+
+    __slots__ = ("n", "ng", "G", "b", "d", "zn", "zl", "zu")
+
+    def __init__(self, n, ng, G, b, d, zn, zl, zu):
+        self.n, self.ng, self.G, self.b, self.d = n, ng, G, b, d
+        self.zn, self.zl, self.zu = zn, zl, zu
+
+    def var(self, j):
+        if j < self.ng + self.n:
+            return j - self.ng, 1.0
+        return j - self.ng - self.n, -1.0
+
+    def rhs(self, j):
+        if j < self.ng:
+            return self.b[j]
+        if j < self.ng + self.n:
+            return self.zl[j - self.ng]
+        return -self.zu[j - self.ng - self.n]
+
+    def dot(self, j, v):
+        s = 0.0
+        a = 0.0
+        if j < self.ng:
+            G, n = self.G, self.n
+            for l in range(n):
+                s = s + G[j * n + l] * v[l]
+                a = a + abs(G[j * n + l] * v[l])
+        else:
+            i, sign = self.var(j)
+            s = sign * v[i]
+            a = abs(v[i])
+        return s, a
+
+    def gram(self, j, k):
+        G, n, d, ng = self.G, self.n, self.d, self.ng
+        if j < ng and k < ng:
+            s = 0.0
+            for l in range(n):
+                s = s + G[j * n + l] * G[k * n + l] / d[l]
+            return s
+        if j < ng:
+            ik, sk = self.var(k)
+            return sk * G[j * n + ik] / d[ik]
+        if k < ng:
+            ij, sj = self.var(j)
+            return sj * G[k * n + ij] / d[ij]
+        ij, sj = self.var(j)
+        ik, sk = self.var(k)
+        return sj * sk / d[ij] if ij == ik else 0.0
+
+    def axpy(self, j, w, acc):
+        if j < self.ng:
+            G, n = self.G, self.n
+            for l in range(n):
+                acc[l] = acc[l] + w * G[j * n + l]
+        else:
+            i, sign = self.var(j)
+            acc[i] = acc[i] + w * sign
+
+    def primal(self, W, lam, p, lam_p):
+        acc = [0.0] * self.n
+        for a in range(len(W)):
+            self.axpy(W[a], lam[a], acc)
+        if p >= 0:
+            self.axpy(p, lam_p, acc)
+        z = [self.zn[l] + acc[l] / self.d[l] for l in range(self.n)]
+        for a in range(len(W)):  # an active bound holds exactly
+            if W[a] >= self.ng:
+                l, sign = self.var(W[a])
+                z[l] = self.zl[l] if sign > 0.0 else self.zu[l]
+        return z
+
+    def pick(self, W, z):
+        worst, best = 0.0, -1
+        for j in range(self.ng + 2 * self.n):
+            b = self.rhs(j)
+            if not -_INF < b < _INF or j in W:
+                continue
+            s, mag = self.dot(j, z)
+            s = s - b
+            if s < -TOL * (mag + abs(b)) and s < worst:
+                worst, best = s, j
+        return best
+
+
+def _ldl(k, M, v):
+    """x with (L D L^T) x = v; M (k x k, lower part) factored in place; None if not PD."""
+    for j in range(k):
+        s = M[j * k + j]
+        for l in range(j):
+            s = s - M[j * k + l] * M[j * k + l] * M[l * k + l]
+        if not s > 0.0:
+            return None
+        M[j * k + j] = s
+        for i in range(j + 1, k):
+            s = M[i * k + j]
+            for l in range(j):
+                s = s - M[i * k + l] * M[j * k + l] * M[l * k + l]
+            M[i * k + j] = s / M[j * k + j]
+    x = [0.0] * k
+    for i in range(k):
+        s = v[i]
+        for l in range(i):
+            s = s - M[i * k + l] * x[l]
+        x[i] = s
+    for i in range(k):
+        x[i] = x[i] / M[i * k + i]
+    for i in range(k - 1, -1, -1):
+        s = x[i]
+        for l in range(i + 1, k):
+            s = s - M[l * k + i] * x[l]
+        x[i] = s
+    return x
+
+
+def _polish(P: _Problem, W: list[int], lam: list[float], z: list[float]):
+    """Final solve on W (``qpn_polish``): general rows' multipliers from the reduced Gram
+    system over the variables W does not fix; returns (W_general, lam_general, z)."""
+    n = P.n
+    fixed = [0.0] * n
+    Wg = []
+    for j in W:
+        if j >= P.ng:
+            fixed[P.var(j)[0]] = 1.0
+        else:
+            Wg.append(j)
+    kg = len(Wg)
+    M = [0.0] * (kg * kg)
+    rhs = [0.0] * kg
+    G = P.G
+    for a in range(kg):
+        ja = Wg[a]
+        s = P.b[ja]
+        for l in range(n):
+            s = s - G[ja * n + l] * (z[l] if fixed[l] > 0.0 else P.zn[l])
+        rhs[a] = s
+        for c in range(a + 1):
+            jc = Wg[c]
+            s = 0.0
+            for l in range(n):
+                if not fixed[l] > 0.0:
+                    s = s + G[ja * n + l] * G[jc * n + l] / P.d[l]
+            M[a * kg + c] = s
+    x = _ldl(kg, M, rhs)
+    if x is None:
+        return W, lam, z
+    z = list(z)
+    for l in range(n):
+        if not fixed[l] > 0.0:
+            s = 0.0
+            for a in range(kg):
+                s = s + x[a] * G[Wg[a] * n + l]
+            z[l] = P.zn[l] + s / P.d[l]
+    return Wg, x, z
+
+
+def iteration_cap(n: int, N: int) -> int:
+    """``(n + 1) sum_{k <= n} C(N, k)``, capped at 2^31 - 1 (as ``qpn_cap`` in C)."""
+    term, total = 1.0, 1.0
+    for k in range(1, min(n, N) + 1):
+        term = term * float(N - k + 1) / float(k)
+        total = total + term
+    total = total * float(n + 1)
+    return int(total) if total < 2147483647.0 else 2147483647
+
+
+def _dense(P: _Problem, iters: list[int]):
+    """(code, z, lamg): code 0, _INFEASIBLE or _NUMERIC."""
+    n = P.n
+    cap = iteration_cap(n, P.ng + 2 * n)
+    z = list(P.zn)
+    W: list[int] = []
+    lam: list[float] = []
+    for i in range(n):
+        if P.zn[i] < P.zl[i]:
+            z[i] = P.zl[i]
+            W.append(P.ng + i)
+            lam.append(P.d[i] * (P.zl[i] - P.zn[i]))
+        elif P.zn[i] > P.zu[i]:
+            z[i] = P.zu[i]
+            W.append(P.ng + n + i)
+            lam.append(P.d[i] * (P.zn[i] - P.zu[i]))
+    p = P.pick(W, z)
+    while p >= 0:
+        lam_p = 0.0
+        while True:
+            iters[0] += 1
+            if iters[0] > cap:
+                return _NUMERIC, z, None
+            k = len(W)
+            M = [0.0] * (k * k)
+            vv = [0.0] * k
+            for a in range(k):
+                vv[a] = P.gram(W[a], p)
+                for c in range(a + 1):
+                    M[a * k + c] = P.gram(W[a], W[c])
+            rr = _ldl(k, M, vv)
+            if rr is None:
+                return _NUMERIC, z, None
+            nrm = P.gram(p, p)
+            theta = nrm
+            for a in range(k):
+                theta = theta - vv[a] * rr[a]
+                nrm = nrm + abs(vv[a] * rr[a])
+            dependent = not theta > DEP * nrm or k == n
+            sp, _ = P.dot(p, z)
+            sp = sp - P.rhs(p)
+            t1 = _INF
+            if not dependent:
+                t1 = -sp / theta if sp < 0.0 else 0.0
+            t2, blk = _INF, -1
+            for a in range(k):
+                if rr[a] > 0.0:
+                    x = lam[a] / rr[a]
+                    if x < t2:
+                        t2, blk = x, a
+            if blk < 0 and dependent:
+                return _INFEASIBLE, z, None
+            t = t1 if t1 <= t2 else t2
+            for a in range(k):
+                lam[a] = lam[a] - t * rr[a]
+            lam_p = lam_p + t
+            if t1 <= t2:
+                W.append(p)
+                lam.append(lam_p)
+                z = P.primal(W, lam, -1, lam_p)
+                break
+            del W[blk]
+            del lam[blk]
+            z = P.primal(W, lam, p, lam_p)
+        p = P.pick(W, z)
+    W, lam, z = _polish(P, W, lam, z)
+    lamg = [0.0] * P.ng
+    for a in range(len(W)):  # the active rows hold (else: ill-conditioned, untrusted)
+        if W[a] >= P.ng:
+            continue
+        lamg[W[a]] = lam[a]
+        x, mag = P.dot(W[a], z)
+        b = P.b[W[a]]
+        x = x - b
+        if x < -CHECK * (mag + abs(b)):
+            return _INFEASIBLE, z, None
+    for i in range(n):
+        z[i] = P.zl[i] if z[i] < P.zl[i] else (P.zu[i] if z[i] > P.zu[i] else z[i])
+        if not -_INF < z[i] < _INF:
+            return _NUMERIC, z, None
+    if not all(-_INF < x < _INF for x in lamg):
+        return _NUMERIC, z, None
+    return 0, z, lamg
+
+
+def _setup(m, r, fallback, A, c, q, p, lb, ub, un) -> _Problem:
+    n = m + r if fallback else m + 1
+    ng = r if fallback else r + 1
+    first = 1 if fallback else 0
+    G = [0.0] * (ng * n)
+    for k in range(ng):
+        for i in range(n):
+            if i < m:
+                G[k * n + i] = A[(k + first) * m + i]
+            else:
+                G[k * n + i] = 1.0 if (i - m == k if fallback else k == 0) else 0.0
+    b = [c[k + first] for k in range(ng)]
+    d = [q[i] if i < m else p for i in range(n)]
+    zn = [un[i] if i < m else 0.0 for i in range(n)]
+    zl = [lb[i] if i < m else 0.0 for i in range(n)]
+    zu = [ub[i] if i < m else _INF for i in range(n)]
+    return _Problem(n, ng, G, b, d, zn, zl, zu)
+
+
+def _check(m, r, A, c, q, p, lb, ub, un) -> int:
+    fin = (lambda x: -_INF < x < _INF)
+    if not fin(p) or not all(fin(x) for x in A) or not all(fin(x) for x in c):
+        return STATUS_ERR_NONFINITE
+    if not all(fin(q[i]) and fin(un[i]) for i in range(m)):
+        return STATUS_ERR_NONFINITE
+    if not p > 0.0 or not all(q[i] > 0.0 for i in range(m)):
+        return STATUS_ERR_WEIGHT
+    for i in range(m):
+        if not lb[i] <= ub[i] or lb[i] >= _INF or ub[i] <= -_INF:
+            return STATUS_ERR_BOUNDS
+    return STATUS_OK
+
+
+def _vector(x, m, name):
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0:
+        return [float(arr)] * m
+    if arr.shape != (m,):
+        raise QPError(f"{name} has shape {arr.shape}, expected ({m},)", STATUS_ERR_ARG)
+    return arr.tolist()
+
+
+def solve_rows(A, c, q, p, lb, ub, unom=None) -> RowsSolution:
+    """Exact solution of the multi-row QP; ``A`` is ``(r + 1, m)`` (row 0 the task row),
+    ``c`` ``(r + 1,)``.  Raises :class:`QPError` (with the C status) on bad input or
+    overflow; infeasible hard rows are a result (``status == STATUS_INFEASIBLE``)."""
+    A_arr = np.asarray(A, dtype=float)
+    if A_arr.ndim != 2 or A_arr.shape[0] < 1 or A_arr.shape[1] < 1:
+        raise QPError(f"A must be (r + 1) x m with m > 0, got shape {A_arr.shape}",
+                      STATUS_ERR_ARG)
+    rows, m = A_arr.shape
+    r = rows - 1
+    Av = A_arr.ravel().tolist()
+    cv = _vector(c, rows, "c")
+    qv, lbv, ubv = (_vector(x, m, n) for x, n in ((q, "q"), (lb, "lb"), (ub, "ub")))
+    unv = [0.0] * m if unom is None else _vector(unom, m, "unom")
+    pf = float(p)
+    st = _check(m, r, Av, cv, qv, pf, lbv, ubv, unv)
+    if st != STATUS_OK:
+        raise QPError(f"QP input rejected: {STATUS_MESSAGES[st]}", st)
+    iters = [0]
+    status = STATUS_OK
+    code, z, lamg = _dense(_setup(m, r, False, Av, cv, qv, pf, lbv, ubv, unv), iters)
+    if code == _INFEASIBLE:
+        status = STATUS_INFEASIBLE
+        code, z, lamg = _dense(_setup(m, r, True, Av, cv, qv, pf, lbv, ubv, unv), iters)
+    if code != 0:
+        raise QPError(f"QP failed: {STATUS_MESSAGES[STATUS_ERR_NUMERIC]} after {iters[0]} "
+                      "iterations", STATUS_ERR_NUMERIC)
+    u = z[:m]
+    if status == STATUS_OK:
+        return _solution(u, z[m], lamg, status, iters[0])
+    s = cv[0]
+    for i in range(m):
+        s = s - Av[i] * u[i]
+    return _solution(u, s if s > 0.0 else 0.0, [0.0] + lamg, status, iters[0])
+
+
+def _solution(u, eps, lam, status, iters) -> RowsSolution:
+    ua, la = np.array(u, dtype=float), np.array(lam, dtype=float)
+    ua.flags.writeable = False
+    la.flags.writeable = False
+    return RowsSolution(ua, float(eps), la, status, iters)
