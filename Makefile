@@ -30,4 +30,4 @@ bench:
 	python3 benchmarks/bench.py
 
 clean:
-	rm -rf out harness/build
+	rm -rf out tfcbf_gen/harness/build

@@ -34,7 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from tfcbf_gen import api, codegen, sim  # noqa: E402
+from tfcbf_gen import api, c_harness, codegen, sim  # noqa: E402
 from tfcbf_gen.controller import Controller  # noqa: E402
 from tfcbf_gen.qp import OsqpQP, QPError, solve_tiny  # noqa: E402
 
@@ -467,7 +467,7 @@ def main(argv=None) -> int:
 
     # --- 4. C closed loop (the harness)
     with env("TFCBF_CACHE", str(BUILD / "cache")):
-        harness = api.build_harness(design, deltas_est)
+        harness = c_harness.build_harness(design, deltas_est)
     csv = BUILD / "harness_out.csv"
     secs = []
     for _ in range(prof["c_runs"]):

@@ -14,5 +14,5 @@ import pytest  # noqa: E402
 
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
-    """The repository checkout (specs/, generated/, harness/ live here)."""
+    """The repository checkout (specs/ and generated/ live here)."""
     return Path(_HERE).parent

@@ -2,11 +2,11 @@
 
 * a small team (single integrators, a custom model, input boxes, a controller that
   deactivates before the horizon) that always runs in a few seconds;
-* the full 90 s paper example through ``tfcbf_gen.api.compare_data``: exact QP on both
+* the full 90 s paper example through ``tfcbf_gen.reports.compare_data``: exact QP on both
   sides to 1e-9 (the issue's target), OSQP on the Python side to 1e-5;
 * ``tfcbf-gen compare SPEC --json`` as a user runs it, with its output contract.
 
-The C side is built by ``tfcbf_gen.api.build_harness`` (make, the harness Makefile) into the
+The C side is built by ``tfcbf_gen.c_harness.build_harness`` (make, the harness Makefile) into the
 run's private TFCBF_CACHE.
 """
 
@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import api, barrier
+from tfcbf_gen import api, barrier, c_harness, reports
 from tfcbf_gen.sim import simulate
 from tfcbf_gen.spec import load_spec, parse_spec
 from tfcbf_gen.trajio import read_csv
@@ -52,7 +52,7 @@ def test_small_team_python_and_c_closed_loops_agree(tmp_path):
     deltas = api.deltas(design)
     assert {d.method for d in deltas.values()} == {"fixed"}
     py = simulate(design, {k: v.value for k, v in deltas.items()}, "tiny")
-    c = api.run_c(design, deltas, tmp_path / "c.csv")
+    c = c_harness.run_c(design, deltas, tmp_path / "c.csv")
     again = read_csv(tmp_path / "c.csv")
     assert list(again.columns) == py.columns()
     assert len(py.t) == spec.steps + 1 == len(c.column("t"))
@@ -81,7 +81,7 @@ def _check_contract(data: dict, qp: str, samples: int) -> None:
 @pytest.mark.slow
 def test_paper_example_exact_qp_parity():
     """Python (exact QP) vs C harness over the full 90 s: max |x_py - x_c| <= 1e-9."""
-    data = api.compare_data(PAPER, "tiny")
+    data = reports.compare_data(PAPER, "tiny")
     _check_contract(data, "tiny", PAPER_SAMPLES)
     assert data["max_abs_state_error"] <= 1e-9, data
     assert data["passed"] is True
@@ -93,7 +93,7 @@ def test_paper_example_osqp_parity():
 
     At dt = 0.01 this failed (1.66e-2): from t ~ 71.7 s agent r1's sampled loop oscillated
     with period 2 and amplified last-bit differences; the spec now samples at 0.005 s."""
-    data = api.compare_data(PAPER, "osqp")
+    data = reports.compare_data(PAPER, "osqp")
     _check_contract(data, "osqp", PAPER_SAMPLES)
     assert data["max_abs_state_error"] <= 1e-5, data
 
@@ -116,14 +116,14 @@ def test_compare_command_json_contract():
 def test_compare_counts_a_nan_as_a_deviation(monkeypatch, tmp_path):
     """A NaN on the C side is an infinite deviation (not silently dropped by max())."""
     spec = parse_spec(SMALL_SPEC, str(tmp_path / "parity_team.toml"))
-    real = api.run_c
+    real = c_harness.run_c
 
     def poisoned(design, delta, out):
         table = real(design, delta, out)
         table.column("b.x0")[100] = math.nan
         return table
 
-    monkeypatch.setattr(api, "run_c", poisoned)
-    data = api.compare_data(spec, "tiny")
+    monkeypatch.setattr(c_harness, "run_c", poisoned)
+    data = reports.compare_data(spec, "tiny")
     assert data["max_abs_state_error"] == math.inf
     assert data["passed"] is False

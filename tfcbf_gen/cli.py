@@ -1,4 +1,5 @@
-"""Command line: a thin layer over the library.  ``tfcbf-gen --help`` lists the commands.
+"""Command line: parses the arguments, runs the command body (:mod:`tfcbf_gen.commands`)
+and maps exceptions to exit codes.  ``tfcbf-gen --help`` lists the commands.
 
 Exit codes: 0 success, 1 a check failed (``generate --check`` differs, ``compare`` over
 tolerance), 2 bad input (spec, trajectory or arguments), 3 an internal error.
@@ -10,56 +11,44 @@ import argparse
 import os
 import sys
 
-from .errors import SpecError, TfcbfError
+from .errors import CheckFailed, SpecError, TfcbfError
+
+__all__ = ["build_parser", "main", "CheckFailed"]
 
 
-class CheckFailed(TfcbfError):
-    """A comparison or regeneration check did not pass (exit code 1)."""
-
-
-def _print(text: str = "") -> None:
-    sys.stdout.write(text + "\n")
+def _commands():
+    """The command bodies, imported on first use so that ``--help`` stays fast."""
+    from . import commands
+    return commands
 
 
 def cmd_check(args) -> int:
-    from .api import check_report
-    _print(check_report(args.spec))
-    return 0
+    return _commands().check(args.spec)
 
 
 def cmd_bounds(args) -> int:
-    from .api import bounds_report
-    _print(bounds_report(args.spec, as_json=args.json))
-    return 0
+    return _commands().bounds(args.spec, as_json=args.json)
 
 
 def cmd_simulate(args) -> int:
-    from .api import simulate_command
-    simulate_command(args.spec, backend=args.backend, qp=args.qp, output=args.output,
-                     plots=args.plots)
-    return 0
+    return _commands().simulate(args.spec, backend=args.backend, qp=args.qp,
+                                output=args.output, plots=args.plots)
 
 
 def cmd_generate(args) -> int:
-    from .api import generate_command
-    return generate_command(args.spec, out=args.output, check=args.check)
+    return _commands().generate(args.spec, out=args.output, check=args.check)
 
 
 def cmd_compare(args) -> int:
-    from .api import compare_command
-    return compare_command(args.spec, as_json=args.json, qp=args.qp)
+    return _commands().compare(args.spec, as_json=args.json, qp=args.qp)
 
 
 def cmd_robustness(args) -> int:
-    from .api import robustness_report
-    _print(robustness_report(args.spec, args.trajectory, as_json=args.json))
-    return 0
+    return _commands().robustness(args.spec, args.trajectory, as_json=args.json)
 
 
 def cmd_plot(args) -> int:
-    from .api import plot_command
-    plot_command(args.trajectory, spec=args.spec, out=args.output)
-    return 0
+    return _commands().plot(args.trajectory, spec_path=args.spec, out=args.output)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -75,3 +75,7 @@ def _caret_excerpt(text: str, start: int, end: int, width: int = 100) -> str:
     caret_pad = " " * (len(prefix) + col - lo)
     shown = shown.replace("\t", " ")
     return f"\n    {prefix}{shown}\n    {caret_pad}{'^' * n_carets}"
+
+
+class CheckFailed(TfcbfError):
+    """A comparison or regeneration check did not pass (exit code 1)."""

@@ -11,7 +11,7 @@ the plant-only coupling of ``[coupling]`` (theory.md §7.3), unknown to the cont
     repulsion:  c_k(x) = sum_{j != k} gain (p_k - p_j) exp(-|p_k - p_j|^2 / sigma^2)
                 on the position components, 0 elsewhere.
 
-The C harness (``harness/tfcbf_harness.c``) implements the same scheme with the same
+The C harness (``tfcbf_gen/harness/tfcbf_harness.c``) implements the same scheme with the same
 operation order; :mod:`tfcbf_gen.compare` checks that the two agree.
 """
 

@@ -1,7 +1,7 @@
 # The C harness: a closed-loop simulator linked against one generated controller folder.
-#   make GEN=../generated/paper_example            -> build/paper_example/harness
+#   make GEN=../../generated/paper_example         -> build/paper_example/harness
 #   make GEN=... BUILD=/some/cache/dir            (tfcbf-gen simulate --backend c does this)
-GEN ?= ../generated/paper_example
+GEN ?= ../../generated/paper_example
 NAME ?= $(notdir $(abspath $(GEN)))
 BUILD ?= build/$(NAME)
 CC ?= cc

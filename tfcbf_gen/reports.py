@@ -1,0 +1,208 @@
+"""Report formatting: the text and data each command prints, and the one JSON writer.
+
+Everything here returns strings or JSON-ready dicts and never prints; the command bodies in
+:mod:`tfcbf_gen.commands` decide where the output goes.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from . import analysis, api, c_harness
+from .printer import format_number, to_text
+
+# Python vs C closed-loop tolerances on the states (issue targets): exact QP on both sides,
+# or OSQP on the Python side.
+TOLERANCE = {"tiny": 1e-9, "osqp": 1e-5}
+
+
+def to_json(data) -> str:
+    """Standard JSON (sorted keys): NaN and infinities, which JSON cannot carry, become null."""
+    def clean(v):
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+    return json.dumps(clean(data), sort_keys=True, indent=2, allow_nan=False)
+
+
+# ------------------------------------------------------------------------------ check
+
+
+def check_report(spec: Spec | str | Path) -> str:
+    """What ``tfcbf-gen check`` prints: agents, dimensions, V_k, tasks, switching instants,
+    and every parameter the barrier construction chose."""
+    design = api.build(spec)
+    spec = design.spec
+    lines = [f"spec {spec.name}: {spec.description}".rstrip(": "),
+             f"time: horizon {format_number(spec.horizon)} s, dt {format_number(spec.dt)} s "
+             f"({spec.steps} periods), integrator {spec.integrator}",
+             f"coupling: {spec.coupling.model}", ""]
+    for ab in design.agents:
+        agent = ab.agent
+        m = agent.model
+        t = agent.tuning
+        lines.append(f"agent {agent.name}: model {m.kind}, n = {m.n} "
+                     f"({', '.join(m.states)}), m = {m.m} ({', '.join(m.inputs)})")
+        lines.append(f"  V_{agent.name} = {{{', '.join(agent.neighbours)}}}, "
+                     f"dim xbar = {ab.nbar}")
+        lines.append(f"  task: {to_text(agent.task)}")
+        lines.append(f"  tuning: alpha {t.alpha:g}, beta {t.beta:g}, mu {t.mu:g}, eta {t.eta:g}, "
+                     f"C~ {t.c_tilde:g}, delta {'auto' if t.delta is None else t.delta}, "
+                     f"slack weight {t.slack_weight:g}")
+        lines.append(f"  barrier terms ({agent.barrier.gamma} gamma, init "
+                     f"{agent.barrier.init}, predicate form {agent.barrier.predicate_form}):")
+        for j, d in enumerate(ab.terms):
+            lines.append(f"    b{j + 1} = {d.h_text} - gamma{j + 1}(t)   [{d.term.role} of "
+                         f"operator {d.term.operator + 1}]")
+            lines.append(f"         sup h = {d.r:.6g}, gamma_0 = {d.gamma_0:.6g}, gamma_inf = "
+                         f"{d.gamma_inf:.6g}, l = {d.decay:.6g}, t* = {d.tstar:g}, "
+                         f"active for t <= {d.term.deactivation:g}")
+        lines.append("  switching instants: "
+                     + ", ".join(format_number(s) for s in ab.switching))
+        lines.append("")
+    for w in design.warnings:
+        lines.append(f"warning: {w}")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+# ----------------------------------------------------------------------------- bounds
+
+
+def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
+    """Everything ``tfcbf-gen bounds`` reports, as a JSON-ready dict."""
+    design = api.build(spec)
+    chosen = api.deltas(design, qp)
+    traj_est = None
+    out = {}
+    for ab in design.agents:
+        a = ab.agent
+        est = {"fixed": a.tuning.delta,
+               "analytic": analysis.delta_analytic(design, ab).value,
+               "sampled": analysis.delta_sampled(design, ab).value}
+        if chosen[a.name].method == "trajectory":
+            est["trajectory"] = chosen[a.name].value
+        else:
+            if traj_est is None:
+                traj_est, _, _ = analysis.delta_trajectory(design, qp)
+            est["trajectory"] = traj_est[a.name].value
+        d = chosen[a.name]
+        tops = analysis.barrier_tops(design, ab)
+        rho = analysis.rho_condition(design, ab, tops=tops)
+        top = analysis.rho_condition(design, ab, d.value, tops=tops)
+        ne = analysis.nonempty(design, ab)
+        entry = {"delta": d.value, "delta_method": d.method, "delta_note": d.note,
+                 "delta_estimates": est, "delta_gradient": design.spec.analysis.delta_gradient,
+                 "alpha": a.tuning.alpha, "beta": a.tuning.beta, "mu": a.tuning.mu,
+                 "rho_condition": {"passed": rho.passed, "margin": rho.margin, "at": rho.where},
+                 "rho_condition_with_delta": {"passed": top.passed, "margin": top.margin,
+                                              "at": top.where},
+                 "nonempty": {"passed": ne.passed, "margin": ne.margin, "at": ne.where},
+                 "warnings": [w for w in ab.warnings]}
+        entry.update(analysis.fixed_time_bounds(design, ab, d.value))
+        out[a.name] = entry
+    return {"agents": out}
+
+
+def bounds_report(spec, as_json: bool = False) -> str:
+    data = bounds_data(spec)
+    if as_json:
+        return to_json(data)
+    lines = []
+    for name, e in data["agents"].items():
+        p, x = e["paper"], e["exact"]
+        est = ", ".join(f"{k} {v:.4g}" if v is not None else f"{k} n/a"
+                        for k, v in e["delta_estimates"].items())
+        lines += [f"agent {name}: delta = {e['delta']:.6g} ({e['delta_method']}; {est})",
+                  f"  paper (Prop. 1, eq. (T)): branch {p['branch']}, eps_max = "
+                  f"{p['eps_max']:.6g}, T = {p['T']:.6g} s",
+                  f"  exact: V* = {x['V_star']:.6g}, T to reach {x['target']:.6g} = "
+                  f"{x['T']:.6g} s"]
+        if "paper_corrected" in e:
+            c = e["paper_corrected"]
+            lines.append(f"  paper, first branch corrected (k = {c['k']:g}): T = {c['T']:.6g} s "
+                         f"to reach {c['eps_max']:.6g}")
+        g = e["guarantee"]
+        verdict = ("satisfaction guaranteed" if g["satisfaction_guaranteed"] else
+                   "only least violation guaranteed")
+        lines.append(f"  guarantee: {verdict} (worst h_j(t*) - level = {g['worst_margin']:.4g}"
+                     + (f"; deadlines before T: {len(g['deadlines_before_T'])}"
+                        if g["deadlines_before_T"] else "") + ")")
+        r, n = e["rho_condition"], e["nonempty"]
+        lines.append(f"  rho condition: {'passed' if r['passed'] else 'FAILED'}, margin "
+                     f"chi = {r['margin']:.4g} ({r['at']})")
+        r2 = e["rho_condition_with_delta"]
+        lines.append(f"  rho condition with delta (QP feasible at the top without slack): "
+                     f"{'passed' if r2['passed'] else 'FAILED'}, margin {r2['margin']:.4g} "
+                     f"({r2['at']})" + ("" if r2["passed"] else
+                                        "; expect slack or an oscillating sampled loop there"))
+        lines.append(f"  non-empty interior: {'passed' if n['passed'] else 'FAILED'}, margin "
+                     f"{n['margin']:.4g} ({n['at']})")
+        lines += [f"  warning: {w}" for w in e["warnings"]]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------- compare
+
+
+def compare_data(spec, qp: str = "tiny") -> dict:
+    """Python (``qp``) vs C (exact QP) closed loops with the same delta: max deviations."""
+    import tempfile
+
+    import numpy as np
+
+    from .sim import simulate as run
+    design = api.build(spec)
+    spec = design.spec
+    d = api.deltas(design, "tiny")
+    py = run(design, {k: v.value for k, v in d.items()}, qp)
+    with tempfile.TemporaryDirectory() as tmp:
+        c = c_harness.run_c(design, d, Path(tmp) / "c.csv")
+
+    def worst(diff) -> float:  # a NaN on either side is an infinite deviation, not none
+        diff = np.abs(diff)
+        return math.inf if np.isnan(diff).any() else float(np.max(diff, initial=0.0))
+
+    err = {"x": 0.0, "u": 0.0, "H": 0.0}
+    for a in spec.agents:
+        n = a.name
+        err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
+        err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
+        hp, hc = py.H[n], c.column(f"{n}.H")
+        both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
+        with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
+            err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))
+    return {"max_abs_state_error": err["x"], "max_abs_input_error": err["u"],
+            "max_abs_H_error": err["H"], "qp": qp, "samples": int(len(py.t)),
+            "tolerance": TOLERANCE[qp], "passed": err["x"] <= TOLERANCE[qp]}
+
+
+def compare_text(data: dict) -> str:
+    """The text of ``tfcbf-gen compare`` for the dict of :func:`compare_data`."""
+    qp = data["qp"]
+    return (f"Python ({qp} QP) vs C (exact QP), {data['samples']} samples:\n"
+            f"  max |x_py - x_c| = {data['max_abs_state_error']:.3e}\n"
+            f"  max |u_py - u_c| = {data['max_abs_input_error']:.3e}\n"
+            f"  max |H_py - H_c| = {data['max_abs_H_error']:.3e}\n"
+            f"  tolerance on states: {data['tolerance']:g} -> "
+            f"{'ok' if data['passed'] else 'EXCEEDED'}")
+
+
+# ------------------------------------------------------------------------- robustness
+
+
+def robustness_text(result) -> str:
+    """The text of ``tfcbf-gen robustness`` for the result of :func:`api.robustness`."""
+    lines = []
+    for name, r in result.items():
+        lines.append(f"agent {name}: robustness {r.robustness:.6g} "
+                     f"({'satisfied' if r.satisfied else 'violated'})")
+        lines += [f"  {o.robustness:12.6g}  {o.text}" for o in r.operators]
+    return "\n".join(lines)
+
+
