@@ -169,6 +169,9 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
 def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str, bytes]:
     """All files of the generated folder: relative name -> content."""
     spec = design.spec
+    if spec.safety is not None:  # the C solver exists (tfcbf_qpn.c); the step does not yet
+        raise TfcbfError("C generation for specs with [safety] is not available yet: the "
+                         "Python controller (simulate --backend python) runs the safety rows")
     name = spec.name
     codes = []
     for b in design.agents:

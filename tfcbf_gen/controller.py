@@ -52,7 +52,7 @@ class StepResult:
 class Controller:
     """Agent ``k``'s controller with its resolved ``delta``."""
 
-    def __init__(self, barrier: AgentBarrier, delta: float, qp: str = "tiny"):
+    def __init__(self, barrier: AgentBarrier, delta: float, qp: str = "tiny", safety=None):
         agent = barrier.agent
         self.barrier = barrier
         self.delta = float(delta)
@@ -67,6 +67,10 @@ class Controller:
         self._barrier = Evaluator(barrier.function)
         self._dynamics = Evaluator(self.dynamics)
         self.qp = make_qp(qp, self.m)
+        self.safety = None  # hard rows ([safety]): tfcbf_gen.safety.SafetyRows
+        if safety is not None:
+            from .safety_step import SafetyStep
+            self.safety = SafetyStep(safety, self.n, self.m, qp)
 
     def step(self, xbar: np.ndarray, t: float) -> StepResult:
         b = self.barrier
@@ -94,5 +98,8 @@ class Controller:
         for r in range(self.n):
             lf += dk[r] * f[r]
         c = self.delta - rho(H, self.alpha, self.beta, self.g1, self.g2) - dHdt - lf
+        if self.safety is not None:  # the task row (a, c) and the hard rows, one QP
+            u, eps, status = self.safety.solve(self, xbar, t, f, g, a, c)
+            return StepResult(u, eps, H, dbar, status)
         sol = self.qp.solve(a, c, self.q, self.p, self.lb, self.ub)
         return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), H, dbar, STATUS_OK)

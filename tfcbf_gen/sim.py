@@ -128,7 +128,8 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
              progress: bool = False) -> Trajectory:
     """Run the closed loop of ``design`` over the horizon with the given ``delta_k``."""
     spec = design.spec
-    ctrls = [Controller(b, deltas[b.agent.name], qp) for b in design.agents]
+    from .safety import build_rows
+    ctrls = [Controller(b, deltas[b.agent.name], qp, build_rows(spec, b)) for b in design.agents]
     F = Evaluator(plant_function(spec))
     step = rk4 if spec.integrator == "rk4" else euler
     sizes = [a.model.n for a in spec.agents]

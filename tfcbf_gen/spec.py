@@ -81,6 +81,21 @@ class Coupling:
 
 
 @dataclass(frozen=True)
+class Obstacle:
+    center: tuple[float, ...]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Safety:
+    """``[safety]``: hard separation and obstacle constraints (:mod:`tfcbf_gen.safety`)."""
+
+    min_distance: float  # |p_i - p_j| >= min_distance for every pair (0: no pair rows)
+    kappa: float  # class-K gain: dh/dt >= -kappa h (each agent takes half of a pair's)
+    obstacles: tuple[Obstacle, ...]
+
+
+@dataclass(frozen=True)
 class Agent:
     index: int
     name: str
@@ -93,6 +108,7 @@ class Agent:
     tuning: Tuning
     barrier: BarrierOptions
     neighbours: tuple[str, ...]  # V_k in spec order (includes the agent itself)
+    safety_kappa: float | None = None  # per-agent override of [safety].kappa
 
     @property
     def input_weight(self) -> tuple[float, ...]:
@@ -113,6 +129,7 @@ class Spec:
     analysis: Analysis
     source: str  # the file's text, for hashing and messages
     path: str
+    safety: Safety | None = None
 
     def agent(self, name: str) -> Agent:
         for a in self.agents:
@@ -138,9 +155,9 @@ class Spec:
 _TUNING_KEYS = {f.name for f in fields(Tuning)}
 _BARRIER_KEYS = {f.name for f in fields(BarrierOptions)}
 _AGENT_KEYS = {"name", "model", "params", "x0", "u_min", "u_max", "task", "states", "inputs",
-               "outputs", "f", "g"}
+               "outputs", "f", "g", "safety_kappa"}
 _TOP_KEYS = {"name", "description", "time", "defaults", "barrier", "analysis", "constants",
-             "agents", "coupling"}
+             "agents", "coupling", "safety"}
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -199,8 +216,12 @@ def parse_spec(text: str, path: str = "<string>") -> Spec:
             raise SpecError("analysis.domain", f"the domain box has {dims.pop()} components but "
                                                f"agent '{a.name}' has a position p of size "
                                                f"{len(a.model.output_indices('p'))}")
+    safety = None
+    if "safety" in raw:
+        from .spec_safety import read_safety
+        safety, agents = read_safety(raw["safety"], agents_raw, agents)
     return Spec(name, description, horizon, dt, integrator, constants, agents, coupling,
-                analysis, text, path)
+                analysis, text, path, safety)
 
 
 def _time(t: dict) -> tuple[float, float, str]:
