@@ -84,7 +84,7 @@ class CBatch:
         n, rows, m = d["A"].shape
         r = rows - 1
         nz = m + r + 1
-        work = np.zeros((r + 1) * nz + nz * nz + 10 * nz + 2 * (r + 1))
+        work = np.zeros((r + 1) * nz + 2 * nz * nz + 10 * nz + 2 * (r + 1))
         iwork = np.zeros(nz, dtype=np.intc)
         u = np.zeros((n, m))
         eps = np.zeros(n)

@@ -7,14 +7,14 @@ Problem (``runtime/tfcbf_qpn.h`` states it in full)::
                   lb <= u <= ub,           eps >= 0.
 
 Method: the dual active-set method of Goldfarb and Idnani (1983) on ``z = (u, eps)`` with
-``D = diag(q, p)``, started at the box-clipped nominal input.  Each iteration adds the
-most violated constraint ``p`` along ``dz = D^-1 (g_p - G_W^T r)``,
-``(G_W D^-1 G_W^T) r = G_W D^-1 g_p`` (an LDL^T factorisation, re-formed every
-iteration), or drops the constraint whose multiplier would turn negative first; ``z`` is
-recomputed from the multipliers (``z = znom + D^-1 G_W^T lam``).  Every full step raises
-the dual objective strictly, so no active set recurs: at most
-``(n + 1) sum_{k <= n} C(N, k)`` iterations for ``n = m + 1`` variables and ``N`` finite
-constraints (the cap :func:`iteration_cap`; only a rounding-induced cycle could reach it).
+``D = diag(q, p)``, in its stable form: factors ``J``, ``R`` with ``J^T G_W^T = [R; 0]``
+and ``J J^T = D^-1``, updated by Givens rotations when a constraint joins or leaves the
+active set ``W`` (no Gram matrix).  Each iteration takes the most violated constraint
+``p``, ``d = J^T g_p``, and steps along ``dz = J_2 d_2``, ``r = R^-1 d_1`` by the full
+step (``p`` joins ``W``) or the largest step keeping the multipliers >= 0 (the blocking
+one leaves).  Every full step raises the dual objective strictly, so no active set
+recurs: at most ``(n + 1) sum_{k <= n} C(N, k)`` iterations for ``n`` variables and ``N``
+finite constraints (:func:`iteration_cap`; only a rounding-induced cycle could reach it).
 
 Infeasible hard rows (within the box): status ``STATUS_INFEASIBLE`` (2, not an error) and
 the solution of the fallback ``min 1/2 sum q_i (u_i - unom_i)^2 + 1/2 p sum s_k^2``,
@@ -39,8 +39,7 @@ from .qp import (STATUS_ERR_ARG, STATUS_ERR_BOUNDS, STATUS_ERR_NONFINITE, STATUS
 STATUS_INFEASIBLE = 2  # TFCBF_QPN_INFEASIBLE
 INFEASIBLE_MESSAGE = "ok, hard rows infeasible within the input box: least-violation input"
 TOL = 1e-13  # TFCBF_QPN_TOL (double build)
-DEP = 1e-13  # TFCBF_QPN_DEP
-CHECK = 1e-9  # TFCBF_QPN_CHECK
+DEP = 1e-26  # TFCBF_QPN_DEP
 _INF = math.inf
 _INFEASIBLE, _NUMERIC = 1, 2
 
@@ -143,75 +142,12 @@ class _Problem:
         return best
 
 
-def _ldl(k, M, v):
-    """x with (L D L^T) x = v; M (k x k, lower part) factored in place; None if not PD."""
-    for j in range(k):
-        s = M[j * k + j]
-        for l in range(j):
-            s = s - M[j * k + l] * M[j * k + l] * M[l * k + l]
-        if not s > 0.0:
-            return None
-        M[j * k + j] = s
-        for i in range(j + 1, k):
-            s = M[i * k + j]
-            for l in range(j):
-                s = s - M[i * k + l] * M[j * k + l] * M[l * k + l]
-            M[i * k + j] = s / M[j * k + j]
-    x = [0.0] * k
-    for i in range(k):
-        s = v[i]
-        for l in range(i):
-            s = s - M[i * k + l] * x[l]
-        x[i] = s
-    for i in range(k):
-        x[i] = x[i] / M[i * k + i]
-    for i in range(k - 1, -1, -1):
-        s = x[i]
-        for l in range(i + 1, k):
-            s = s - M[l * k + i] * x[l]
-        x[i] = s
-    return x
-
-
-def _polish(P: _Problem, W: list[int], lam: list[float], z: list[float]):
-    """Final solve on W (``qpn_polish``): general rows' multipliers from the reduced Gram
-    system over the variables W does not fix; returns (W_general, lam_general, z)."""
-    n = P.n
-    fixed = [0.0] * n
-    Wg = []
-    for j in W:
-        if j >= P.ng:
-            fixed[P.var(j)[0]] = 1.0
-        else:
-            Wg.append(j)
-    kg = len(Wg)
-    M = [0.0] * (kg * kg)
-    rhs = [0.0] * kg
-    G = P.G
-    for a in range(kg):
-        ja = Wg[a]
-        s = P.b[ja]
-        for l in range(n):
-            s = s - G[ja * n + l] * (z[l] if fixed[l] > 0.0 else P.zn[l])
-        rhs[a] = s
-        for c in range(a + 1):
-            jc = Wg[c]
-            s = 0.0
-            for l in range(n):
-                if not fixed[l] > 0.0:
-                    s = s + G[ja * n + l] * G[jc * n + l] / P.d[l]
-            M[a * kg + c] = s
-    x = _ldl(kg, M, rhs)
-    if x is None:
-        return W, lam, z
-    z = list(z)
-    for l in range(n):
-        if not fixed[l] > 0.0:
-            s = 0.0
-            for a in range(kg):
-                s = s + x[a] * G[Wg[a] * n + l]
-            z[l] = P.zn[l] + s / P.d[l]
-    return Wg, x, z
+def _rot(a: float, b: float):
+    """Givens rotation (c, s, h) with c a + s b = h, -s a + c b = 0 (h = 0: identity)."""
+    h = math.sqrt(a * a + b * b)
+    if not h > 0.0:
+        return 1.0, 0.0, 0.0
+    return a / h, b / h, h
 
 
 def iteration_cap(n: int, N: int) -> int:
@@ -224,22 +160,107 @@ def iteration_cap(n: int, N: int) -> int:
     return int(total) if total < 2147483647.0 else 2147483647
 
 
+class _Factor:
+    """J (n x n) and R (upper triangular, k x k) with J^T G_W^T = [R; 0], J J^T = D^-1
+    (Goldfarb-Idnani); row-major lists, R stored n x n."""
+
+    def __init__(self, P: _Problem):
+        n = P.n
+        self.n, self.P, self.k = n, P, 0
+        self.J = [0.0] * (n * n)
+        for i in range(n):
+            self.J[i * n + i] = 1.0 / math.sqrt(P.d[i])
+        self.R = [0.0] * (n * n)
+
+    def project(self, j):
+        """J^T g_j."""
+        n, J, P = self.n, self.J, self.P
+        d = [0.0] * n
+        if j < P.ng:
+            for c in range(n):
+                s = 0.0
+                for i in range(n):
+                    s = s + J[i * n + c] * P.G[j * n + i]
+                d[c] = s
+        else:
+            i, sign = P.var(j)
+            for c in range(n):
+                d[c] = sign * J[i * n + c]
+        return d
+
+    def dual_step(self, d):
+        """r = R^-1 d[:k] (back substitution)."""
+        k, n, R = self.k, self.n, self.R
+        r = [0.0] * k
+        for i in range(k - 1, -1, -1):
+            s = d[i]
+            for c in range(i + 1, k):
+                s = s - R[i * n + c] * r[c]
+            r[i] = s / R[i * n + i]
+        return r
+
+    def _rotate_columns(self, a, b, c, s):
+        n, J = self.n, self.J
+        for i in range(n):
+            x, y = J[i * n + a], J[i * n + b]
+            J[i * n + a] = c * x + s * y
+            J[i * n + b] = -s * x + c * y
+
+    def add(self, d):
+        """Append the constraint with J^T g = d: rotate d[k+1:] into d[k]."""
+        n, k = self.n, self.k
+        for j in range(n - 1, k, -1):
+            c, s, h = _rot(d[j - 1], d[j])
+            if h > 0.0:
+                d[j - 1], d[j] = h, 0.0
+                self._rotate_columns(j - 1, j, c, s)
+        for i in range(k + 1):
+            self.R[i * n + k] = d[i]
+        self.k = k + 1
+
+    def drop(self, l):
+        """Remove active constraint l and restore the triangle of R."""
+        n, R = self.n, self.R
+        k = self.k
+        for c in range(l, k - 1):
+            for i in range(k):
+                R[i * n + c] = R[i * n + c + 1]
+        for i in range(k):
+            R[i * n + k - 1] = 0.0
+        for j in range(l, k - 1):
+            c, s, h = _rot(R[j * n + j], R[(j + 1) * n + j])
+            if not h > 0.0:
+                continue
+            for col in range(j, k - 1):
+                x, y = R[j * n + col], R[(j + 1) * n + col]
+                R[j * n + col] = c * x + s * y
+                R[(j + 1) * n + col] = -s * x + c * y
+            R[(j + 1) * n + j] = 0.0
+            self._rotate_columns(j, j + 1, c, s)
+        self.k = k - 1
+
+    def polish(self, W):
+        """The multipliers of the equality-constrained optimum on W from the factors (no
+        Gram matrix): ``y = R^-T (b_W - G_W znom)``, ``lam = R^-1 y``."""
+        n, k, P, R = self.n, self.k, self.P, self.R
+        y = [0.0] * k
+        for i in range(k):
+            s, _ = P.dot(W[i], P.zn)
+            s = P.rhs(W[i]) - s
+            for c in range(i):
+                s = s - R[c * n + i] * y[c]
+            y[i] = s / R[i * n + i]
+        return self.dual_step(y)
+
+
 def _dense(P: _Problem, iters: list[int]):
     """(code, z, lamg): code 0, _INFEASIBLE or _NUMERIC."""
     n = P.n
     cap = iteration_cap(n, P.ng + 2 * n)
+    F = _Factor(P)
     z = list(P.zn)
     W: list[int] = []
     lam: list[float] = []
-    for i in range(n):
-        if P.zn[i] < P.zl[i]:
-            z[i] = P.zl[i]
-            W.append(P.ng + i)
-            lam.append(P.d[i] * (P.zl[i] - P.zn[i]))
-        elif P.zn[i] > P.zu[i]:
-            z[i] = P.zu[i]
-            W.append(P.ng + n + i)
-            lam.append(P.d[i] * (P.zn[i] - P.zu[i]))
     p = P.pick(W, z)
     while p >= 0:
         lam_p = 0.0
@@ -247,59 +268,49 @@ def _dense(P: _Problem, iters: list[int]):
             iters[0] += 1
             if iters[0] > cap:
                 return _NUMERIC, z, None
-            k = len(W)
-            M = [0.0] * (k * k)
-            vv = [0.0] * k
-            for a in range(k):
-                vv[a] = P.gram(W[a], p)
-                for c in range(a + 1):
-                    M[a * k + c] = P.gram(W[a], W[c])
-            rr = _ldl(k, M, vv)
-            if rr is None:
-                return _NUMERIC, z, None
-            nrm = P.gram(p, p)
-            theta = nrm
-            for a in range(k):
-                theta = theta - vv[a] * rr[a]
-                nrm = nrm + abs(vv[a] * rr[a])
-            dependent = not theta > DEP * nrm or k == n
+            k = F.k
+            d = F.project(p)
+            r = F.dual_step(d)
+            tot, tail = 0.0, 0.0
+            for i in range(n):
+                tot = tot + d[i] * d[i]
+                if i >= k:
+                    tail = tail + d[i] * d[i]
+            dependent = not tail > DEP * tot or k == n
             sp, _ = P.dot(p, z)
             sp = sp - P.rhs(p)
             t1 = _INF
             if not dependent:
-                t1 = -sp / theta if sp < 0.0 else 0.0
+                t1 = -sp / tail if sp < 0.0 else 0.0
             t2, blk = _INF, -1
             for a in range(k):
-                if rr[a] > 0.0:
-                    x = lam[a] / rr[a]
+                if r[a] > 0.0:
+                    x = lam[a] / r[a]
                     if x < t2:
                         t2, blk = x, a
             if blk < 0 and dependent:
                 return _INFEASIBLE, z, None
             t = t1 if t1 <= t2 else t2
             for a in range(k):
-                lam[a] = lam[a] - t * rr[a]
+                lam[a] = lam[a] - t * r[a]
             lam_p = lam_p + t
-            if t1 <= t2:
+            if t1 <= t2:  # full step: p joins W
+                F.add(d)
                 W.append(p)
                 lam.append(lam_p)
                 z = P.primal(W, lam, -1, lam_p)
                 break
+            F.drop(blk)  # partial step: the blocking constraint leaves W
             del W[blk]
             del lam[blk]
             z = P.primal(W, lam, p, lam_p)
         p = P.pick(W, z)
-    W, lam, z = _polish(P, W, lam, z)
+    lam = F.polish(W)
+    z = P.primal(W, lam, -1, 0.0)
     lamg = [0.0] * P.ng
-    for a in range(len(W)):  # the active rows hold (else: ill-conditioned, untrusted)
-        if W[a] >= P.ng:
-            continue
-        lamg[W[a]] = lam[a]
-        x, mag = P.dot(W[a], z)
-        b = P.b[W[a]]
-        x = x - b
-        if x < -CHECK * (mag + abs(b)):
-            return _INFEASIBLE, z, None
+    for a in range(len(W)):
+        if W[a] < P.ng:
+            lamg[W[a]] = lam[a]
     for i in range(n):
         z[i] = P.zl[i] if z[i] < P.zl[i] else (P.zu[i] if z[i] > P.zu[i] else z[i])
         if not -_INF < z[i] < _INF:

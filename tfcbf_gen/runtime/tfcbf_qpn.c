@@ -61,30 +61,6 @@ static tfcbf_real qpn_dot(const qpn_problem *P, int j, const tfcbf_real *v, tfcb
     return s;
 }
 
-/* g_j D^-1 g_k. */
-static tfcbf_real qpn_gram(const qpn_problem *P, int j, int k)
-{
-    tfcbf_real s = TFCBF_R(0.0), sj, sk;
-    int l, ij, ik;
-    if (j < P->ng && k < P->ng) {
-        for (l = 0; l < P->n; ++l) {
-            s = s + P->G[j * P->n + l] * P->G[k * P->n + l] / P->d[l];
-        }
-        return s;
-    }
-    if (j < P->ng) {
-        ik = qpn_var(P, k, &sk);
-        return sk * P->G[j * P->n + ik] / P->d[ik];
-    }
-    if (k < P->ng) {
-        ij = qpn_var(P, j, &sj);
-        return sj * P->G[k * P->n + ij] / P->d[ij];
-    }
-    ij = qpn_var(P, j, &sj);
-    ik = qpn_var(P, k, &sk);
-    return ij == ik ? sj * sk / P->d[ij] : TFCBF_R(0.0);
-}
-
 /* acc += w g_j. */
 static void qpn_axpy(const qpn_problem *P, int j, tfcbf_real w, tfcbf_real *acc)
 {
@@ -126,48 +102,6 @@ static void qpn_primal(const qpn_problem *P, int k, const int *W, const tfcbf_re
     }
 }
 
-/* Solve (G_W D^-1 G_W^T) x = v by LDL^T in M (k x k); 0 on success. */
-static int qpn_ldl(int k, tfcbf_real *M, const tfcbf_real *v, tfcbf_real *x)
-{
-    int i, j, l;
-    tfcbf_real s;
-    for (j = 0; j < k; ++j) {
-        s = M[j * k + j];
-        for (l = 0; l < j; ++l) {
-            s = s - M[j * k + l] * M[j * k + l] * M[l * k + l];
-        }
-        if (!(s > TFCBF_R(0.0))) {
-            return 1;
-        }
-        M[j * k + j] = s;
-        for (i = j + 1; i < k; ++i) {
-            s = M[i * k + j];
-            for (l = 0; l < j; ++l) {
-                s = s - M[i * k + l] * M[j * k + l] * M[l * k + l];
-            }
-            M[i * k + j] = s / M[j * k + j];
-        }
-    }
-    for (i = 0; i < k; ++i) {
-        s = v[i];
-        for (l = 0; l < i; ++l) {
-            s = s - M[i * k + l] * x[l];
-        }
-        x[i] = s;
-    }
-    for (i = 0; i < k; ++i) {
-        x[i] = x[i] / M[i * k + i];
-    }
-    for (i = k - 1; i >= 0; --i) {
-        s = x[i];
-        for (l = i + 1; l < k; ++l) {
-            s = s - M[l * k + i] * x[l];
-        }
-        x[i] = s;
-    }
-    return 0;
-}
-
 /* (n + 1) sum_{k <= n} C(N, k), capped at 2^31 - 1. */
 static long qpn_cap(int n, int N)
 {
@@ -206,125 +140,208 @@ static int qpn_pick(const qpn_problem *P, int k, const int *W, const tfcbf_real 
     return best;
 }
 
-/*
- * Final solve on the active set W: the bounds in W fix their variables, and the
- * multipliers of the general rows in W solve the reduced Gram system over the free
- * variables F,
- *     sum_b (sum_{l in F} G_al G_bl / d_l) lam_b = b_a - sum_{l notin F} G_al z_l
- *                                                     - sum_{l in F} G_al znom_l,
- * then z_F = znom_F + D_F^-1 G_WF^T lam. The iteration's multipliers carry the rounding
- * of every step (and the weights of fixed variables, e.g. p >> q, in the Gram matrix);
- * this recomputes them from W alone. On a factorisation failure the iterate is kept.
- */
-static void qpn_polish(const qpn_problem *P, int k, int *W, tfcbf_real *lam,
-                       tfcbf_real *work, tfcbf_real *z)
+/* Givens rotation: c a + s b = h, -s a + c b = 0; returns h (0: identity). */
+static tfcbf_real qpn_rot(tfcbf_real a, tfcbf_real b, tfcbf_real *c, tfcbf_real *s)
 {
-    const int n = P->n;
-    tfcbf_real *M = work, *rhs = work + n * n, *x = rhs + n, *fixed = x + n, s;
-    int a, c, l, kg = 0, ja, jc;
-    for (l = 0; l < n; ++l) {
-        fixed[l] = TFCBF_R(0.0);
+    tfcbf_real h = TFCBF_SQRT(a * a + b * b);
+    if (!(h > TFCBF_R(0.0))) {
+        *c = TFCBF_R(1.0);
+        *s = TFCBF_R(0.0);
+        return TFCBF_R(0.0);
     }
-    for (a = 0; a < k; ++a) {
-        if (W[a] >= P->ng) {
-            fixed[qpn_var(P, W[a], &s)] = TFCBF_R(1.0);
-        } else {
-            W[kg] = W[a]; /* general rows first (the bounds are not needed further) */
-            ++kg;
-        }
+    *c = a / h;
+    *s = b / h;
+    return h;
+}
+
+/*
+ * Factors of the active set (Goldfarb-Idnani): J (n x n) and R (upper triangular,
+ * k x k, stored n x n), row-major, with J^T G_W^T = [R; 0] and J J^T = D^-1.
+ */
+typedef struct qpn_factor {
+    int n, k;
+    tfcbf_real *J, *R;
+} qpn_factor;
+
+static void qpn_factor_init(const qpn_problem *P, qpn_factor *F, tfcbf_real *work)
+{
+    int i, n = P->n;
+    F->n = n;
+    F->k = 0;
+    F->J = work;
+    F->R = work + n * n;
+    for (i = 0; i < 2 * n * n; ++i) {
+        work[i] = TFCBF_R(0.0);
     }
-    for (a = 0; a < kg; ++a) {
-        ja = W[a];
-        s = P->b[ja];
-        for (l = 0; l < n; ++l) {
-            s = s - P->G[ja * n + l] * (fixed[l] > TFCBF_R(0.0) ? z[l] : P->zn[l]);
-        }
-        rhs[a] = s;
-        for (c = 0; c <= a; ++c) {
-            jc = W[c];
+    for (i = 0; i < n; ++i) {
+        F->J[i * n + i] = TFCBF_R(1.0) / TFCBF_SQRT(P->d[i]);
+    }
+}
+
+/* d = J^T g_j. */
+static void qpn_project(const qpn_problem *P, const qpn_factor *F, int j, tfcbf_real *d)
+{
+    const int n = F->n;
+    tfcbf_real s, sign;
+    int c, i;
+    if (j < P->ng) {
+        for (c = 0; c < n; ++c) {
             s = TFCBF_R(0.0);
-            for (l = 0; l < n; ++l) {
-                if (!(fixed[l] > TFCBF_R(0.0))) {
-                    s = s + P->G[ja * n + l] * P->G[jc * n + l] / P->d[l];
-                }
+            for (i = 0; i < n; ++i) {
+                s = s + F->J[i * n + c] * P->G[j * n + i];
             }
-            M[a * kg + c] = s;
+            d[c] = s;
+        }
+    } else {
+        i = qpn_var(P, j, &sign);
+        for (c = 0; c < n; ++c) {
+            d[c] = sign * F->J[i * n + c];
         }
     }
-    if (qpn_ldl(kg, M, rhs, x)) {
-        return;
+}
+
+/* r = R^-1 d[0..k) (back substitution). */
+static void qpn_back(const qpn_factor *F, const tfcbf_real *d, tfcbf_real *r)
+{
+    const int n = F->n;
+    tfcbf_real s;
+    int i, c;
+    for (i = F->k - 1; i >= 0; --i) {
+        s = d[i];
+        for (c = i + 1; c < F->k; ++c) {
+            s = s - F->R[i * n + c] * r[c];
+        }
+        r[i] = s / F->R[i * n + i];
     }
-    for (l = 0; l < n; ++l) {
-        if (!(fixed[l] > TFCBF_R(0.0))) {
-            s = TFCBF_R(0.0);
-            for (a = 0; a < kg; ++a) {
-                s = s + x[a] * P->G[W[a] * n + l];
-            }
-            z[l] = P->zn[l] + s / P->d[l];
+}
+
+static void qpn_rotate_columns(qpn_factor *F, int a, int b, tfcbf_real c, tfcbf_real s)
+{
+    const int n = F->n;
+    tfcbf_real x, y;
+    int i;
+    for (i = 0; i < n; ++i) {
+        x = F->J[i * n + a];
+        y = F->J[i * n + b];
+        F->J[i * n + a] = c * x + s * y;
+        F->J[i * n + b] = -s * x + c * y;
+    }
+}
+
+/* Append the constraint with J^T g = d: rotate d[k+1..] into d[k]. */
+static void qpn_add(qpn_factor *F, tfcbf_real *d)
+{
+    const int n = F->n, k = F->k;
+    tfcbf_real c, s, h;
+    int i, j;
+    for (j = n - 1; j > k; --j) {
+        h = qpn_rot(d[j - 1], d[j], &c, &s);
+        if (h > TFCBF_R(0.0)) {
+            d[j - 1] = h;
+            d[j] = TFCBF_R(0.0);
+            qpn_rotate_columns(F, j - 1, j, c, s);
         }
     }
-    for (a = 0; a < k; ++a) {
-        lam[a] = a < kg ? x[a] : TFCBF_R(0.0);
-        if (a >= kg) {
-            W[a] = -1;
+    for (i = 0; i <= k; ++i) {
+        F->R[i * n + k] = d[i];
+    }
+    F->k = k + 1;
+}
+
+/* Remove active constraint l and restore the triangle of R. */
+static void qpn_drop(qpn_factor *F, int l)
+{
+    const int n = F->n, k = F->k;
+    tfcbf_real c, s, h, x, y;
+    int i, j, col;
+    for (col = l; col < k - 1; ++col) {
+        for (i = 0; i < k; ++i) {
+            F->R[i * n + col] = F->R[i * n + col + 1];
         }
     }
+    for (i = 0; i < k; ++i) {
+        F->R[i * n + k - 1] = TFCBF_R(0.0);
+    }
+    for (j = l; j < k - 1; ++j) {
+        h = qpn_rot(F->R[j * n + j], F->R[(j + 1) * n + j], &c, &s);
+        if (!(h > TFCBF_R(0.0))) {
+            continue;
+        }
+        for (col = j; col < k - 1; ++col) {
+            x = F->R[j * n + col];
+            y = F->R[(j + 1) * n + col];
+            F->R[j * n + col] = c * x + s * y;
+            F->R[(j + 1) * n + col] = -s * x + c * y;
+        }
+        F->R[(j + 1) * n + j] = TFCBF_R(0.0);
+        qpn_rotate_columns(F, j, j + 1, c, s);
+    }
+    F->k = k - 1;
+}
+
+/*
+ * Multipliers of the equality-constrained optimum on W from the factors (no Gram
+ * matrix): y = R^-T (b_W - G_W znom), lam = R^-1 y. y: k entries of scratch.
+ */
+static void qpn_polish(const qpn_problem *P, const qpn_factor *F, const int *W,
+                       tfcbf_real *y, tfcbf_real *lam)
+{
+    const int n = F->n;
+    tfcbf_real s, mag;
+    int i, c;
+    for (i = 0; i < F->k; ++i) {
+        s = qpn_dot(P, W[i], P->zn, &mag);
+        s = qpn_rhs(P, W[i]) - s;
+        for (c = 0; c < i; ++c) {
+            s = s - F->R[c * n + i] * y[c];
+        }
+        y[i] = s / F->R[i * n + i];
+    }
+    qpn_back(F, y, lam);
 }
 
 #define QPN_INFEASIBLE 1
 #define QPN_NUMERIC 2
 
 /*
- * Dense core. work: n * n + 4 n; W: n. Writes z (n) and lamg (ng). Returns 0,
+ * Dense core. work: 2 n^2 + 4 n; W: n. Writes z (n) and lamg (ng). Returns 0,
  * QPN_INFEASIBLE or QPN_NUMERIC.
  */
 static int qpn_dense(const qpn_problem *P, tfcbf_real *work, int *W, tfcbf_real *z,
                      tfcbf_real *lamg, long *iters)
 {
     const int n = P->n;
-    tfcbf_real *M = work, *lam = work + n * n, *rr = lam + n, *vv = rr + n, *acc = vv + n;
-    tfcbf_real lam_p, theta, nrm, sp, mag, t1, t2, t, x;
+    tfcbf_real *lam = work + 2 * n * n, *d = lam + n, *rr = d + n, *acc = rr + n;
+    tfcbf_real lam_p, tot, tail, sp, mag, t1, t2, t, x;
     long cap = qpn_cap(n, P->ng + 2 * n);
-    int i, k = 0, a, c, p, blk, dependent;
-    for (i = 0; i < n; ++i) { /* start: clipped nominal, violated bounds active */
+    qpn_factor F;
+    int i, k, a, p, blk, dependent;
+    qpn_factor_init(P, &F, work);
+    for (i = 0; i < n; ++i) {
         z[i] = P->zn[i];
-        if (P->zn[i] < P->zl[i]) {
-            z[i] = P->zl[i];
-            W[k] = P->ng + i;
-            lam[k++] = P->d[i] * (P->zl[i] - P->zn[i]);
-        } else if (P->zn[i] > P->zu[i]) {
-            z[i] = P->zu[i];
-            W[k] = P->ng + n + i;
-            lam[k++] = P->d[i] * (P->zn[i] - P->zu[i]);
-        }
     }
-    while ((p = qpn_pick(P, k, W, z)) >= 0) {
+    while ((p = qpn_pick(P, F.k, W, z)) >= 0) {
         lam_p = TFCBF_R(0.0);
         for (;;) {
             if (++*iters > cap) {
                 return QPN_NUMERIC;
             }
-            for (a = 0; a < k; ++a) {
-                vv[a] = qpn_gram(P, W[a], p);
-                for (c = 0; c <= a; ++c) {
-                    M[a * k + c] = qpn_gram(P, W[a], W[c]);
+            k = F.k;
+            qpn_project(P, &F, p, d);
+            qpn_back(&F, d, rr);
+            tot = TFCBF_R(0.0);
+            tail = TFCBF_R(0.0);
+            for (i = 0; i < n; ++i) {
+                tot = tot + d[i] * d[i];
+                if (i >= k) {
+                    tail = tail + d[i] * d[i];
                 }
             }
-            if (qpn_ldl(k, M, vv, rr)) {
-                return QPN_NUMERIC;
-            }
-            /* theta = g_p . dz = g_p D^-1 g_p - v . r */
-            nrm = qpn_gram(P, p, p);
-            theta = nrm;
-            for (a = 0; a < k; ++a) {
-                theta = theta - vv[a] * rr[a];
-                nrm = nrm + TFCBF_FABS(vv[a] * rr[a]);
-            }
-            dependent = !(theta > TFCBF_QPN_DEP * nrm) || k == n;
+            dependent = !(tail > TFCBF_QPN_DEP * tot) || k == n;
             sp = qpn_dot(P, p, z, &mag) - qpn_rhs(P, p);
             t1 = TFCBF_INF;
             if (!dependent) {
-                t1 = sp < TFCBF_R(0.0) ? -sp / theta : TFCBF_R(0.0);
+                t1 = sp < TFCBF_R(0.0) ? -sp / tail : TFCBF_R(0.0);
             }
             t2 = TFCBF_INF;
             blk = -1;
@@ -346,31 +363,28 @@ static int qpn_dense(const qpn_problem *P, tfcbf_real *work, int *W, tfcbf_real 
             }
             lam_p = lam_p + t;
             if (t1 <= t2) { /* full step: p joins W */
+                qpn_add(&F, d);
                 W[k] = p;
-                lam[k++] = lam_p;
-                qpn_primal(P, k, W, lam, -1, lam_p, acc, z);
+                lam[k] = lam_p;
+                qpn_primal(P, F.k, W, lam, -1, lam_p, acc, z);
                 break;
             }
-            for (a = blk; a + 1 < k; ++a) { /* partial step: the blocking row leaves W */
+            qpn_drop(&F, blk); /* partial step: the blocking constraint leaves W */
+            for (a = blk; a + 1 < k; ++a) {
                 W[a] = W[a + 1];
                 lam[a] = lam[a + 1];
             }
-            --k;
-            qpn_primal(P, k, W, lam, p, lam_p, acc, z);
+            qpn_primal(P, F.k, W, lam, p, lam_p, acc, z);
         }
     }
-    qpn_polish(P, k, W, lam, work, z);
+    qpn_polish(P, &F, W, d, lam);
+    qpn_primal(P, F.k, W, lam, -1, TFCBF_R(0.0), acc, z);
     for (i = 0; i < P->ng; ++i) {
         lamg[i] = TFCBF_R(0.0);
     }
-    for (a = 0; a < k; ++a) { /* the active rows hold (else: ill-conditioned, untrusted) */
-        if (W[a] < 0 || W[a] >= P->ng) {
-            continue;
-        }
-        lamg[W[a]] = lam[a];
-        x = qpn_dot(P, W[a], z, &mag) - P->b[W[a]];
-        if (x < -TFCBF_QPN_CHECK * (mag + TFCBF_FABS(P->b[W[a]]))) {
-            return QPN_INFEASIBLE;
+    for (a = 0; a < F.k; ++a) {
+        if (W[a] < P->ng) {
+            lamg[W[a]] = lam[a];
         }
     }
     for (i = 0; i < n; ++i) {

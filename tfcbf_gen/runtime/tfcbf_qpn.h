@@ -13,27 +13,28 @@
  * Strictly convex; feasible iff the hard rows and the box have a common point.
  *
  * Method: the dual active-set method of Goldfarb and Idnani (Math. Programming 27,
- * 1983) on z = (u, eps) with the diagonal Hessian D = diag(q, p), written for small
- * dense problems. It starts from the box-clipped nominal z = clip(znom), which is optimal
- * for the subproblem whose active set W holds the violated bounds (their multipliers
- * d_i |znom_i - bound_i| >= 0). Each iteration takes the most violated constraint p
- * (slack g_p z - b_p below -TFCBF_QPN_TOL times its magnitude), and moves along
- *     dz = D^-1 (g_p - G_W^T r),   (G_W D^-1 G_W^T) r = G_W D^-1 g_p,
- *     lam_W -= t r,  lam_p += t,
- * with t the smaller of the full step -s_p / (g_p . dz) (p joins W) and the largest step
- * keeping lam_W >= 0 (the blocking constraint leaves W). If g_p is dependent on W
- * (theta = g_p . dz at rounding level) and no multiplier blocks, the problem is
- * infeasible. The Gram system is re-factored (LDL^T, no square roots) at each iteration
- * and z is recomputed from the multipliers, z = znom + D^-1 G_W^T lam_W, so nothing
- * drifts; the final z is clipped to the box.
+ * 1983) on z = (u, eps) with the diagonal Hessian D = diag(q, p), in its numerically
+ * stable form: the factors J (n x n) and R (upper triangular) with J^T G_W^T = [R; 0]
+ * and J J^T = D^-1 are updated by Givens rotations when a constraint joins or leaves the
+ * active set W (no Gram matrix is formed, so the condition number is not squared).
+ * Bounds are constraints like the rows. Start: the unconstrained minimum znom, W empty.
+ * Each iteration takes the most violated constraint p (slack g_p z - b_p below
+ * -TFCBF_QPN_TOL times its magnitude), d = J^T g_p, and moves along
+ *     dz = J_2 d_2 (primal),   r = R^-1 d_1 (dual),   lam_W -= t r,  lam_p += t,
+ * with t the smaller of the full step -s_p / |d_2|^2 (p joins W) and the largest step
+ * keeping lam_W >= 0 (the blocking constraint leaves W). If g_p depends on W
+ * (|d_2|^2 <= TFCBF_QPN_DEP |d|^2) and no multiplier blocks, the hard rows are infeasible.
+ * z is recomputed from the multipliers after each step, z = znom + D^-1 (G_W^T lam_W +
+ * lam_p g_p), with active bounds set exactly; at the end the multipliers are recomputed
+ * from W alone (y = R^-T (b_W - G_W znom), lam = R^-1 y) and z from them, then clipped.
  *
  * Finite and exact. Every full step raises the dual objective strictly, so no active set
  * recurs at a full step; between two full steps at most |W| <= n partial steps drop
- * constraints. With N finite constraints and n = m + 1 variables, the number of
- * iterations is at most (n + 1) * sum_{k=0..n} C(N, k) (computed by the solver, capped
- * at 2^31 - 1): the loop cannot stop before the optimum in exact arithmetic, and only a
- * rounding-induced cycle could reach the cap (reported as TFCBF_ERR_NUMERIC). In
- * practice the count is about the number of active constraints (README: measured).
+ * constraints. With N finite constraints and n variables, the number of iterations is at
+ * most (n + 1) * sum_{k=0..n} C(N, k) (computed by the solver, capped at 2^31 - 1): the
+ * loop cannot stop before the optimum in exact arithmetic; only a rounding-induced cycle
+ * could reach the cap (reported as TFCBF_ERR_NUMERIC). Measured: mean 5.6, at most 64
+ * iterations on 100,000 random instances with up to 10 rows (tests/test_qpn.py).
  *
  * Infeasible hard rows (TFCBF_QPN_INFEASIBLE = 2, a defined, non-error result): the
  * solver then returns the solution of the always-feasible fallback
@@ -63,19 +64,17 @@
  * are treated as infeasible. */
 #ifdef TFCBF_REAL_FLOAT
 #define TFCBF_QPN_TOL TFCBF_R(1e-5)
-#define TFCBF_QPN_DEP TFCBF_R(1e-5)
-#define TFCBF_QPN_CHECK TFCBF_R(1e-3)
+#define TFCBF_QPN_DEP TFCBF_R(1e-10)
 #else
 #define TFCBF_QPN_TOL TFCBF_R(1e-13)
-#define TFCBF_QPN_DEP TFCBF_R(1e-13)
-#define TFCBF_QPN_CHECK TFCBF_R(1e-9)
+#define TFCBF_QPN_DEP TFCBF_R(1e-26)
 #endif
 
 /* Largest variable count: r slacks in the fallback, or u plus eps. */
 #define TFCBF_QPN_NZ(m, r) ((m) + (r) + 1)
 /* Work entries (tfcbf_real) and integer work entries for m inputs and r hard rows. */
 #define TFCBF_QPN_WORK_SIZE(m, r) \
-    (((r) + 1) * TFCBF_QPN_NZ(m, r) + TFCBF_QPN_NZ(m, r) * TFCBF_QPN_NZ(m, r) + \
+    (((r) + 1) * TFCBF_QPN_NZ(m, r) + 2 * TFCBF_QPN_NZ(m, r) * TFCBF_QPN_NZ(m, r) + \
      10 * TFCBF_QPN_NZ(m, r) + 2 * ((r) + 1))
 #define TFCBF_QPN_IWORK_SIZE(m, r) (TFCBF_QPN_NZ(m, r))
 
