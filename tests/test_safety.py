@@ -9,12 +9,13 @@ import numpy as np
 import pytest
 
 from tfcbf_gen import api
-from tfcbf_gen.errors import SpecError, TfcbfError
+from tfcbf_gen.errors import SpecError
 from tfcbf_gen.robustness import robustness
 from tfcbf_gen.safety import build_rows, min_separation, stalled
 from tfcbf_gen.spec import parse_spec
 
 SWAP = Path(__file__).parent / "specs" / "safety_swap.toml"
+OMNI = Path(__file__).parent / "specs" / "safety_swap_omni.toml"
 TEXT = SWAP.read_text()
 
 
@@ -70,17 +71,63 @@ def test_rows_match_finite_differences():
     assert np.all(dt == 0.0)
 
 
-def test_swap_keeps_separation_and_clearance():
-    spec = api.load_spec(SWAP)
+def _fine_minimum(spec, traj, sub: int = 10):
+    """(min pair distance, min clearance) over the whole run, between samples too: each
+    period is re-integrated from the sample with the held input by ``sub`` RK4 steps."""
+    from tfcbf_gen.fastfn import Evaluator
+    from tfcbf_gen.sim import plant_function, rk4
+    F = Evaluator(plant_function(spec))
+    X = np.hstack([traj.x[a.name] for a in spec.agents])
+    U = np.hstack([traj.u[a.name] for a in spec.agents])
+    starts = np.cumsum([0] + [a.model.n for a in spec.agents])
+    idx = [starts[k] + np.array(a.model.output_indices("p")) for k, a in enumerate(spec.agents)]
+    pts = []
+    for i in range(len(X) - 1):
+        x = X[i].copy()
+        for _ in range(sub):
+            x = rk4(F, x, U[i], spec.dt / sub)
+            pts.append(x.copy())
+    P = np.array(pts)
+    pos = {a.name: P[:, idx[k]] for k, a in enumerate(spec.agents)}
+    return min_separation(spec, pos)
+
+
+@pytest.mark.parametrize("path", [SWAP, OMNI])
+def test_swap_keeps_separation_and_clearance(path):
+    spec = api.load_spec(path)
+    traj = api.simulate(spec)
+    pos = {a.name: traj.x[a.name][:, list(a.model.output_indices("p"))] for a in spec.agents}
+    sep, clear = min_separation(spec, pos)
+    assert sep >= 0.6 and clear >= 0.0, (sep, clear)  # at the samples: exactly
+    fsep, fclear = _fine_minimum(spec, traj)
+    assert fsep >= 0.6 - 1e-3 and fclear >= -1e-3, (fsep, fclear)  # between samples
+    rob = {k: v.robustness for k, v in robustness(spec, traj).items()}
+    assert all(r > 0 for r in rob.values()), rob
+    assert stalled(spec, pos, rob) == []
+
+
+@pytest.mark.parametrize("path", [SWAP, OMNI])
+def test_swap_c_bit_identical(path):
+    from tfcbf_gen.reports import compare_data
+    data = compare_data(path)
+    assert data["max_abs_state_error"] == 0.0
+    assert data["max_abs_input_error"] == 0.0
+    assert data["max_abs_H_error"] == 0.0
+
+
+def test_symmetric_swap_deadlock_is_detected():
+    text = TEXT
+    for old, new in (("[-2.0, -1.9]", "[-2.0, -2.0]"), ("[2.0, -2.1]", "[2.0, -2.0]"),
+                     ("[2.1, 2.0]", "[2.0, 2.0]"), ("[-2.0, 2.05]", "[-2.0, 2.0]")):
+        text = text.replace(f"x0 = {old}", f"x0 = {new}")
+    spec = parse_spec(text)
     traj = api.simulate(spec)
     pos = {n: traj.x[n] for n in traj.x}
-    sep, clear = min_separation(spec, pos)
-    assert sep >= 0.6 - 1e-3 and clear >= -1e-3, (sep, clear)
-    assert all(np.all(np.isfinite(traj.u[n])) for n in traj.u)
     rob = {k: v.robustness for k, v in robustness(spec, traj).items()}
-    # known result (README): the swap deadlocks around the obstacle, and the detector
-    # says so; when this changes, update the README
-    assert stalled(spec, pos, rob) == [n for n, r in rob.items() if r < 0]
+    assert all(r < 0 for r in rob.values())
+    assert stalled(spec, pos, rob) == ["a", "b", "c", "d"]
+    sep, clear = min_separation(spec, pos)
+    assert sep >= 0.6 and clear >= 0.0  # stuck, but safe
 
 
 def test_without_safety_the_swap_collides():
@@ -88,10 +135,31 @@ def test_without_safety_the_swap_collides():
     text = head + "\n[constants]" + rest.split("[constants]")[1]
     spec = parse_spec(text)
     traj = api.simulate(spec)
-    sep, _ = min_separation(parse_spec(TEXT), {n: traj.x[n] for n in traj.x})
-    assert sep < 0.6
+    sep, clear = min_separation(parse_spec(TEXT), {n: traj.x[n] for n in traj.x})
+    assert sep < 0.6 and clear < 0.0
 
 
-def test_c_generation_refused_clearly(tmp_path):
-    with pytest.raises(TfcbfError, match="not available yet"):
-        api.generate(api.build(SWAP), tmp_path / "out")
+def test_infeasible_hard_row_gives_defined_least_violation_input():
+    """An agent whose box forces it towards the obstacle (u >= 0.5 per axis): the hard row
+    cannot hold, the step says so (status 2) and brakes as hard as the box allows."""
+    from tfcbf_gen.controller import Controller
+    from tfcbf_gen.qpn import STATUS_INFEASIBLE
+    text = _with("x0 = [-2.0, -1.9]\nu_max = 1.0", "x0 = [-0.45, -0.45]\nu_min = [0.5, 0.5]\n"
+                 "u_max = [1.0, 1.0]")
+    spec = parse_spec(text)
+    design = api.build(spec)
+    ab = design.agents[0]
+    ctrl = Controller(ab, 0.0, "tiny", build_rows(spec, ab))
+    x = np.concatenate([np.asarray(a.x0) for a in spec.agents])
+    r = ctrl.step(x, 0.0)
+    assert r.status == STATUS_INFEASIBLE
+    assert r.u.tolist() == [0.5, 0.5] and np.isfinite(r.eps)
+
+
+def test_spec_without_safety_copies_no_safety_runtime():
+    from tfcbf_gen import codegen
+    spec = api.load_spec(Path(__file__).parents[1] / "specs" / "paper_example_04.toml")
+    files = codegen.generate_files(api.build(spec), api.deltas(api.build(spec)))
+    assert not set(codegen.SAFETY_RUNTIME_FILES) & set(files)
+    swap = codegen.generate_files(api.build(SWAP), api.deltas(api.build(SWAP)))
+    assert set(codegen.SAFETY_RUNTIME_FILES) <= set(swap)

@@ -29,10 +29,13 @@ from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design, xbar_map
 from .errors import TfcbfError
 from .models import dynamics_function
+from .safety import SafetyRows, build_rows
 from .sim import plant_function
 
 RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
                  "tfcbf_step.h", "tfcbf_step.c", "tfcbf_team.h")
+# Copied only for a spec with [safety] (a spec without it generates what it always did).
+SAFETY_RUNTIME_FILES = ("tfcbf_qpn.h", "tfcbf_qpn.c", "tfcbf_safety.h", "tfcbf_safety.c")
 
 
 def c_real(v: float) -> str:
@@ -65,6 +68,7 @@ class AgentCode:
     prefix: str
     dyn: ca.Function
     delta: DeltaEstimate
+    safety: SafetyRows | None = None  # hard rows ([safety])
 
 
 def _casadi_files(basename: str, functions: list[ca.Function]) -> dict[str, bytes]:
@@ -105,8 +109,14 @@ def _agent_code(code: AgentCode) -> tuple[str, str]:
                 alpha=c_real(t.alpha), beta=c_real(t.beta), gamma1=c_real(1.0 + 1.0 / t.mu),
                 gamma2=c_real(1.0 - 1.0 / t.mu), delta=c_real(code.delta.value),
                 slack_weight=c_real(t.slack_weight), **_sizes(b.function, code.dyn))
-    return (_template("agent_decl.h.in").substitute(subs),
-            _template("agent.c.in").substitute(subs))
+    body = "agent.c.in"
+    if code.safety is not None:
+        rows = code.safety
+        subs.update(r=rows.count, rn=rows.count * a.model.n, safety_gain=_reals(rows.gains),
+                    rows_doc="; ".join(rows.labels),
+                    **_sizes(b.function, code.dyn, rows.function))
+        body = "agent_safety.c.in"
+    return (_template("agent_decl.h.in").substitute(subs), _template(body).substitute(subs))
 
 
 def _team_code(design: Design, codes: list[AgentCode], plant: ca.Function) -> str:
@@ -157,29 +167,34 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
                                  "gamma_inf": d.gamma_inf, "decay": d.decay}}
                       for d in b.terms],
         })
+        if code.safety is not None:
+            agents[-1]["safety_rows"] = [{"row": label, "gain": gain} for label, gain in
+                                         zip(code.safety.labels, code.safety.gains)]
     doc = {"tool": "tfcbf_gen", "tool_version": __version__, "casadi_version": ca.__version__,
            "spec": {"name": spec.name, "file": Path(spec.path).name, "sha256": spec.sha256},
            "horizon": spec.horizon, "dt": spec.dt, "integrator": spec.integrator,
            "coupling": {"model": spec.coupling.model, "gain": spec.coupling.gain,
                         "sigma": spec.coupling.sigma},
            "agents": agents, "files": sorted(files)}
+    if spec.safety is not None:
+        doc["safety"] = {"min_distance": spec.safety.min_distance, "kappa": spec.safety.kappa,
+                         "obstacles": [{"center": list(o.center), "radius": o.radius}
+                                       for o in spec.safety.obstacles]}
     return json.dumps(doc, sort_keys=True, indent=2) + "\n"
 
 
 def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str, bytes]:
     """All files of the generated folder: relative name -> content."""
     spec = design.spec
-    if spec.safety is not None:  # the C solver exists (tfcbf_qpn.c); the step does not yet
-        raise TfcbfError("C generation for specs with [safety] is not available yet: the "
-                         "Python controller (simulate --backend python) runs the safety rows")
     name = spec.name
     codes = []
     for b in design.agents:
         prefix = f"{name}_{b.agent.name}"
-        codes.append(AgentCode(b, prefix, dynamics_function(b.agent.model, f"{prefix}_dyn"), deltas[b.agent.name]))
+        codes.append(AgentCode(b, prefix, dynamics_function(b.agent.model, f"{prefix}_dyn"),
+                               deltas[b.agent.name], build_rows(spec, b)))
     fns = []
     for c in codes:
-        fns += [c.barrier.function, c.dyn]
+        fns += [c.barrier.function, c.dyn] + ([c.safety.function] if c.safety else [])
     files = _casadi_files(f"{name}_fns", fns)
     plant = plant_function(spec)
     files.update(_casadi_files(f"{name}_plant", [plant]))
@@ -191,15 +206,19 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
         spec_file=Path(spec.path).name, description=spec.description or "(no description)",
         xbar_doc=xbar_doc, n_agents=len(codes), dt=c_real(spec.dt),
         agent_decls="".join(decls)).encode()
+    safety = any(c.safety is not None for c in codes)
     files[f"{name}.c"] = _template("controller.c.in").substitute(
-        name=name, agents="".join(bodies).rstrip() + "\n").encode()
+        name=name, agents="".join(bodies).rstrip() + "\n",
+        extra_include='\n#include "tfcbf_safety.h"' if safety else "").encode()
     files[f"{name}_team.h"] = _template("team.h.in").substitute(
         name=name, guard=f"{name.upper()}_TEAM_H").encode()
     files[f"{name}_team.c"] = _team_code(design, codes, plant).encode()
-    for rt in RUNTIME_FILES:
+    for rt in RUNTIME_FILES + (SAFETY_RUNTIME_FILES if safety else ()):
         files[rt] = _runtime(rt)
-    files["Makefile"] = _template("Makefile.in").substitute(name=name).encode()
-    files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(name=name).encode()
+    files["Makefile"] = _template("Makefile.in").substitute(
+        name=name, extra_objs=" tfcbf_qpn.o tfcbf_safety.o" if safety else "").encode()
+    files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(
+        name=name, extra_srcs=" tfcbf_qpn.c tfcbf_safety.c" if safety else "").encode()
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
 

@@ -78,6 +78,12 @@ class Controller:
         if not math.isfinite(t):
             raise TfcbfError(f"agent {b.agent.name}: the time t = {t} is not finite")
         if not mask.any():  # task discharged: the input closest to 0 in the box
+            if self.safety is not None:  # the hard rows still hold; the task row is void
+                f_, g_ = self._dynamics(xbar[b.own])
+                u, eps, status = self.safety.solve(self, xbar, t, f_.tolist(), g_.tolist(),
+                                                   [0.0] * self.m, 0.0)
+                status = STATUS_INACTIVE if status == STATUS_OK else status
+                return StepResult(u, eps, math.inf, np.zeros(b.nbar), status)
             u0 = [lo if lo > 0.0 else (hi if hi < 0.0 else 0.0) for lo, hi in zip(self.lb, self.ub)]
             return StepResult(np.array(u0), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
         H_, dk_, dbar_, dt_ = self._barrier(xbar, t, mask)

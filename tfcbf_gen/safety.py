@@ -88,7 +88,7 @@ def build_rows(spec: Spec, ab: AgentBarrier) -> SafetyRows | None:
     t = ca.SX.sym("t")
     h = ca.vertcat(*hs)
     own = xs[ab.own.start:ab.own.stop]
-    fn = ca.Function(f"{spec.name}_{agent.name}_safety", [xs, t],
+    fn = ca.Function(f"{spec.name}_{agent.name}_safety_rows", [xs, t],
                      [ca.densify(h), ca.densify(ca.jacobian(h, own)),
                       ca.densify(ca.jacobian(h, t))],
                      ["xbar", "t"], ["h", "dh_dx", "dh_dt"])
