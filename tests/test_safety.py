@@ -163,3 +163,34 @@ def test_spec_without_safety_copies_no_safety_runtime():
     assert not set(codegen.SAFETY_RUNTIME_FILES) & set(files)
     swap = codegen.generate_files(api.build(SWAP), api.deltas(api.build(SWAP)))
     assert set(codegen.SAFETY_RUNTIME_FILES) <= set(swap)
+
+
+def test_bounds_claims_no_task_guarantee_under_safety():
+    from tfcbf_gen.reports import bounds_data, check_report
+    data = bounds_data(SWAP)
+    for name, e in data["agents"].items():
+        assert e["guarantee"]["satisfaction_guaranteed"] is False
+        assert "satisfaction_guaranteed_without_safety" in e["guarantee"]
+        assert e["safety"]["guaranteed"] is True  # single integrators, kappa dt = 0.02
+        assert len(e["safety"]["rows"]) == 4
+    omni = bounds_data(OMNI)
+    assert all(e["safety"]["guaranteed"] is False for e in omni["agents"].values())
+    assert "4 hard rows" in check_report(SWAP)
+
+
+def test_paths_figure_draws_obstacles_and_violations(tmp_path):
+    from tfcbf_gen.plots import plot_all
+    head, rest = TEXT.split("\n[safety]\n")
+    spec_nosafety = parse_spec(head + "\n[constants]" + rest.split("[constants]")[1])
+    traj = api.simulate(spec_nosafety)  # collides: violations must be drawn
+    spec = parse_spec(TEXT)
+    import matplotlib
+    matplotlib.use("Agg")
+    from tfcbf_gen import plots
+    fig = plots._paths(traj.t, plots._read(traj, spec)[1], 2.0, spec.safety)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "obstacle" in labels
+    assert any(l.startswith("safety violated") for l in labels)
+    assert len(fig.axes[0].patches) == 1
+    paths = plot_all(traj, spec=spec, out_dir=tmp_path)
+    assert all(p.is_file() for p in paths)

@@ -48,13 +48,13 @@ def simulate(spec_path, backend: str, qp: str, output, plots) -> int:
         traj = run(design, {k: v.value for k, v in d.items()}, qp, progress=True)
         _write_trajectory(traj, out)
         source = traj
-        if spec.safety is not None:
-            from .safety import report_safety
-            report_safety(spec, traj)
     else:
         if qp != "tiny":
             raise TfcbfError("the C backend always uses the exact QP; drop --qp osqp")
         source = c_harness.run_c(design, d, out)
+    if spec.safety is not None:
+        from .safety import report_safety
+        report_safety(spec, source)
     if plots:
         from .plots import plot_all
         eps = {k: analysis.fixed_time_bounds(design, design.agent(k), v.value)["exact"]["target"]

@@ -94,7 +94,7 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
         raise TfcbfError(f"cannot create the figure folder {out}: "
                          f"{exc.strerror or exc}") from None
     figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching)),
-               ("paths.png", _paths(t, series, heading_every)),
+               ("paths.png", _paths(t, series, heading_every, getattr(spec, "safety", None))),
                ("inputs.png", _inputs(t, series)),
                ("slack.png", _slack(t, series))]
     paths = []
@@ -243,7 +243,37 @@ def _heading_marker(theta: float) -> MarkerStyle:
     return MarkerStyle(MplPath(verts, codes))
 
 
-def _paths(t, series, heading_every: float) -> Figure:
+def _safety_overlay(ax, series, safety) -> list:
+    """[safety]: obstacles as grey discs; samples where a pair is closer than min_distance
+    or an agent is inside an obstacle as red crosses. Returns legend proxies."""
+    from matplotlib.patches import Circle
+    for o in safety.obstacles:
+        if len(o.center) == 2:
+            ax.add_patch(Circle(o.center, o.radius, color="0.6", alpha=0.5, zorder=1))
+    pos = [(s.x[:, s.position[0]], s.x[:, s.position[1]]) for s in series if s.position]
+    bad = np.zeros(len(pos[0][0]), dtype=bool) if pos else np.zeros(0, dtype=bool)
+    marks = []
+    for i, (xi, yi) in enumerate(pos):
+        hit = np.zeros(len(xi), dtype=bool)
+        for j, (xj, yj) in enumerate(pos):
+            if j != i:
+                hit |= np.hypot(xi - xj, yi - yj) < safety.min_distance
+        for o in safety.obstacles:
+            if len(o.center) == 2:
+                hit |= np.hypot(xi - o.center[0], yi - o.center[1]) < o.radius
+        marks.append((xi[hit], yi[hit]))
+        bad |= hit
+    for xs, ys in marks:
+        ax.plot(xs, ys, "x", color="red", ms=6, zorder=5)
+    proxies = [Line2D([], [], color="0.6", marker="o", ms=10, alpha=0.5, ls="none",
+                      label="obstacle")]
+    if bad.any():
+        proxies.append(Line2D([], [], color="red", marker="x", ls="none",
+                              label=f"safety violated ({int(bad.sum())} samples)"))
+    return proxies
+
+
+def _paths(t, series, heading_every: float, safety=None) -> Figure:
     fig = _figure(7.0, 6.5)
     ax = fig.subplots()
     ax.set_title("paths")
@@ -270,6 +300,8 @@ def _paths(t, series, heading_every: float) -> Figure:
         return fig
     proxies = [Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", label="start"),
                Line2D([], [], color="0.3", marker="s", ls="none", label="end")]
+    if safety is not None:
+        proxies += _safety_overlay(ax, series, safety)
     if any(s.heading is not None and s.position is not None for s in series):
         proxies.append(Line2D([], [], color="0.3", marker=_heading_marker(0.0), ms=11, ls="none",
                               label=f"heading every {heading_every:g} s"))

@@ -43,6 +43,9 @@ def check_report(spec: Spec | str | Path) -> str:
              f"time: horizon {format_number(spec.horizon)} s, dt {format_number(spec.dt)} s "
              f"({spec.steps} periods), integrator {spec.integrator}",
              f"coupling: {spec.coupling.model}", ""]
+    if spec.safety is not None:
+        from .safety import check_lines
+        lines[-1:-1] = check_lines(design)
     for ab in design.agents:
         agent = ab.agent
         m = agent.model
@@ -105,6 +108,9 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
                  "nonempty": {"passed": ne.passed, "margin": ne.margin, "at": ne.where},
                  "warnings": [w for w in ab.warnings]}
         entry.update(analysis.fixed_time_bounds(design, ab, d.value))
+        if design.spec.safety is not None:
+            from .safety import bounds_entry
+            bounds_entry(design.spec, ab, entry)
         out[a.name] = entry
     return {"agents": out}
 
@@ -130,6 +136,8 @@ def bounds_report(spec, as_json: bool = False) -> str:
         g = e["guarantee"]
         verdict = ("satisfaction guaranteed" if g["satisfaction_guaranteed"] else
                    "only least violation guaranteed")
+        if "safety" in e:
+            verdict = "task satisfaction not claimed: hard safety rows may override the task"
         lines.append(f"  guarantee: {verdict} (worst h_j(t*) - level = {g['worst_margin']:.4g}"
                      + (f"; deadlines before T: {len(g['deadlines_before_T'])}"
                         if g["deadlines_before_T"] else "") + ")")
@@ -143,6 +151,9 @@ def bounds_report(spec, as_json: bool = False) -> str:
                                         "; expect slack or an oscillating sampled loop there"))
         lines.append(f"  non-empty interior: {'passed' if n['passed'] else 'FAILED'}, margin "
                      f"{n['margin']:.4g} ({n['at']})")
+        if "safety" in e:
+            from .safety import bounds_lines
+            lines += bounds_lines(e)
         lines += [f"  warning: {w}" for w in e["warnings"]]
     return "\n".join(lines)
 

@@ -164,12 +164,82 @@ def summary_lines(spec: Spec, positions: dict[str, np.ndarray],
     return lines
 
 
-def report_safety(spec: Spec, traj) -> None:
-    """Write :func:`summary_lines` for a Python trajectory to stderr."""
+def positions(spec: Spec, data) -> dict[str, np.ndarray]:
+    """Agent -> (N, dim) positions from a sim.Trajectory or a trajio.Table."""
+    out = {}
+    for a in spec.agents:
+        idx = list(a.model.output_indices("p"))
+        if hasattr(data, "x") and isinstance(data.x, dict):
+            out[a.name] = np.asarray(data.x[a.name])[:, idx]
+        else:
+            out[a.name] = np.column_stack([np.asarray(data.column(f"{a.name}.x{i}"), float)
+                                           for i in idx])
+    return out
+
+
+def report_safety(spec: Spec, data) -> None:
+    """Write :func:`summary_lines` for a trajectory (Python or C) to stderr."""
     import sys
 
     from .robustness import robustness
-    rob = {k: v.robustness for k, v in robustness(spec, traj).items()}
-    pos = {a.name: traj.x[a.name][:, list(a.model.output_indices("p"))] for a in spec.agents}
-    for line in summary_lines(spec, pos, rob):
+    rob = {k: v.robustness for k, v in robustness(spec, data).items()}
+    for line in summary_lines(spec, positions(spec, data), rob):
         sys.stderr.write(line + "\n")
+
+
+def bounds_entry(spec: Spec, ab: AgentBarrier, entry: dict) -> None:
+    """Amend ``bounds`` for a spec with [safety] (in place).
+
+    The task guarantee (the fixed-time bound T, Prop. 1) assumes the QP can always meet the
+    task row with the slack the analysis allows. A hard row can force more slack, so while
+    one is active nothing is claimed for the task: ``satisfaction_guaranteed`` becomes
+    false (the verdict without safety is kept as ``satisfaction_guaranteed_without_safety``).
+    What still holds: the fixed-time bound is independent of the initial state, so if no
+    hard row is active after some instant t_s, H >= -eps_max again by t_s + T; a deadline
+    t*_j before t_s + T is not covered.  The safety claim itself: h_r >= 0 is forward
+    invariant for the continuous loop while every step is feasible (status 0) and the plant
+    has no [coupling]; for single integrators under ZOH also when kappa dt <= 1 (module
+    docstring); for other models up to a sampling error that simulate measures.
+    """
+    rows = build_rows(spec, ab)
+    kappa = ab.agent.safety_kappa if ab.agent.safety_kappa is not None else spec.safety.kappa
+    g = entry["guarantee"]
+    g["satisfaction_guaranteed_without_safety"] = g["satisfaction_guaranteed"]
+    g["satisfaction_guaranteed"] = False
+    T = entry["exact"]["T"]
+    single = ab.agent.model.kind == "single_integrator"
+    sampled = ("holds at and between samples (kappa dt <= 1)" if single and kappa * spec.dt <= 1
+               else "continuous-time argument; the ZOH loop is checked by simulate, not proven")
+    coupled = spec.coupling.model != "none"
+    entry["safety"] = {
+        "rows": list(rows.labels) if rows else [], "kappa": kappa, "kappa_dt": kappa * spec.dt,
+        "task_claim": (f"no task guarantee while a hard row is active; after the last instant "
+                       f"t_s with an active hard row, H >= -eps_max by t_s + T (T = {T:.4g} s)"),
+        "safety_claim": ("not guaranteed: the plant coupling of [coupling] is unknown to the "
+                         "controllers" if coupled else
+                         f"h >= 0 forward invariant while every step has status 0; {sampled}"),
+        "guaranteed": not coupled and single and kappa * spec.dt <= 1,
+    }
+
+
+def bounds_lines(e: dict) -> list[str]:
+    s = e["safety"]
+    return [f"  safety: {len(s['rows'])} hard rows, kappa {s['kappa']:g} (kappa dt = "
+            f"{s['kappa_dt']:.3g}): {s['safety_claim']}",
+            f"  task with safety: {s['task_claim']} (verdict without safety: "
+            f"{'satisfaction' if e['guarantee']['satisfaction_guaranteed_without_safety'] else 'least violation'})"]
+
+
+def check_lines(design) -> list[str]:
+    """What ``check`` prints about [safety]."""
+    s = design.spec.safety
+    obs = ", ".join(f"centre {list(o.center)} radius {o.radius:g}" for o in s.obstacles)
+    lines = [f"safety: min_distance {s.min_distance:g}, kappa {s.kappa:g}, obstacles: "
+             f"{obs or 'none'}; every agent reads every agent's state (all pairs)"]
+    for ab in design.agents:
+        rows = build_rows(design.spec, ab)
+        if rows is not None:
+            lines.append(f"  {ab.agent.name}: {rows.count} hard rows ("
+                         + ", ".join(f"{l} gain {g:g}" for l, g in zip(rows.labels, rows.gains))
+                         + ")")
+    return lines
