@@ -203,3 +203,21 @@ def test_infeasible_box_gives_least_violation():
     assert sol.u.tolist() == [1.0]
     assert sol.eps == 2.0
     assert math.isclose(sol.lam[1], 100.0, rel_tol=1e-14)  # lam = p s
+
+
+@pytest.mark.parametrize("real_float", [False, True], ids=["double", "float"])
+def test_c_objects_warning_free_and_no_forbidden_symbols(tmp_path, real_float):
+    """tfcbf_qpn.c and tfcbf_safety.c: -Werror with the runtime's warning flags (float:
+    also -Wdouble-promotion, no double libm call), no allocation, stdio or exit."""
+    import re
+    forbidden = re.compile(r"^(malloc|calloc|realloc|free|printf|fprintf|puts|putchar|"
+                           r"exit|abort|_exit|fopen|fwrite|sprintf|snprintf)$")
+    defines = ["TFCBF_REAL_FLOAT"] if real_float else []
+    for cc in cbuild.all_compilers():
+        for src in cbuild.runtime_sources("tfcbf_qpn.c", "tfcbf_safety.c"):
+            obj = cbuild.compile_object(src, tmp_path / f"{src.stem}.o", cc=cc,
+                                        defines=defines, opt="-O2")
+            undefined = cbuild.undefined_symbols(obj)
+            assert not [s for s in undefined if forbidden.match(s)], (cc, src.name, undefined)
+            if real_float:
+                assert not [s for s in undefined if re.match(r"^(sqrt|fabs|pow|exp|log)$", s)]
