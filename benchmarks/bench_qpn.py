@@ -92,7 +92,8 @@ def read_solutions(path: Path, N: int, m: int):
 def build_own(out: Path) -> Path:
     exe = out / "bench_qpn_own"
     run(["gcc", *CFLAGS, "-DBENCH_OWN", "-I", RUNTIME, CSRC / "bench_qpn.c",
-         RUNTIME / "tfcbf_qpn.c", RUNTIME / "tfcbf_status.c", "-o", exe, "-lm"])
+         RUNTIME / "tfcbf_qpn.c", RUNTIME / "tfcbf_qp.c", RUNTIME / "tfcbf_status.c", "-o", exe,
+         "-lm"])
     return exe
 
 

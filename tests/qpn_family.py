@@ -84,7 +84,7 @@ class CBatch:
         n, rows, m = d["A"].shape
         r = rows - 1
         nz = m + r + 1
-        work = np.zeros((r + 1) * nz + 2 * nz * nz + 10 * nz + 2 * (r + 1))
+        work = np.zeros((r + 1) * nz + 2 * nz * nz + 11 * nz + 2 * (r + 1))
         iwork = np.zeros(nz, dtype=np.intc)
         u = np.zeros((n, m))
         eps = np.zeros(n)
@@ -99,7 +99,8 @@ class CBatch:
 def build_batch(tmp: Path, cc: str) -> CBatch:
     tmp.mkdir(parents=True, exist_ok=True)
     (tmp / "qpn_batch.c").write_text(BATCH_C)
-    sources = cbuild.runtime_sources("tfcbf_qpn.c", "tfcbf_status.c") + [tmp / "qpn_batch.c"]
+    sources = (cbuild.runtime_sources("tfcbf_qpn.c", "tfcbf_qp.c", "tfcbf_status.c")
+               + [tmp / "qpn_batch.c"])
     name = Path(cc).name
     return CBatch(cbuild.build_shared(sources, tmp / f"libqpn_{name}.so", cc=cc))
 

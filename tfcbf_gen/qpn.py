@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .qp import (STATUS_ERR_ARG, STATUS_ERR_BOUNDS, STATUS_ERR_NONFINITE, STATUS_ERR_NUMERIC,
-                 STATUS_ERR_WEIGHT, STATUS_MESSAGES, STATUS_OK, QPError)
+                 STATUS_ERR_WEIGHT, STATUS_MESSAGES, STATUS_OK, QPError, solve_tiny)
 
 STATUS_INFEASIBLE = 2  # TFCBF_QPN_INFEASIBLE
 INFEASIBLE_MESSAGE = "ok, hard rows infeasible within the input box: least-violation input"
@@ -253,14 +253,58 @@ class _Factor:
         return self.dual_step(y)
 
 
-def _dense(P: _Problem, iters: list[int]):
-    """(code, z, lamg): code 0, _INFEASIBLE or _NUMERIC."""
+def _warm(P: _Problem, F: _Factor, m: int, A, c, q, p, lb, ub, un):
+    """Start of the main problem at the one-row optimum (``qpn_warm``): the task row alone
+    with the box, solved exactly by :func:`tfcbf_gen.qp.solve_tiny`. Its active set (the
+    task row if its multiplier is > 0, the bounds where u is clipped with a multiplier > 0,
+    from stationarity q_i (u_i - unom_i) = lam a_i + mu_lower - mu_upper) with those
+    multipliers is optimal for its subproblem: a valid Goldfarb-Idnani start."""
+    try:
+        sol = solve_tiny(A[:m], c[0], q, p, lb, ub, un)
+    except QPError:  # overflow in the one-row solve: start cold
+        return [], []
+    u, lam0 = sol.u.tolist(), sol.lam
+    W: list[int] = []
+    lam: list[float] = []
+    if lam0 > 0.0:
+        W.append(0)
+        lam.append(lam0)
+    for i in range(m):
+        mu_l = q[i] * (lb[i] - un[i]) - lam0 * A[i]
+        mu_u = lam0 * A[i] - q[i] * (ub[i] - un[i])
+        if u[i] == lb[i] and mu_l > 0.0:
+            W.append(P.ng + i)
+            lam.append(mu_l)
+        elif u[i] == ub[i] and mu_u > 0.0:
+            W.append(P.ng + P.n + i)
+            lam.append(mu_u)
+    Wk: list[int] = []
+    lk: list[float] = []
+    for j, x in zip(W, lam):
+        d = F.project(j)
+        tot, tail = 0.0, 0.0
+        for i in range(P.n):
+            tot = tot + d[i] * d[i]
+            if i >= F.k:
+                tail = tail + d[i] * d[i]
+        if tail > DEP * tot and F.k < P.n:
+            F.add(d)
+            Wk.append(j)
+            lk.append(x)
+    return Wk, lk
+
+
+def _dense(P: _Problem, iters: list[int], warm=None):
+    """(code, z, lamg): code 0, _INFEASIBLE or _NUMERIC; ``warm`` the arguments of
+    :func:`_warm` (main problem) or None (cold start at the unconstrained minimum)."""
     n = P.n
     cap = iteration_cap(n, P.ng + 2 * n)
     F = _Factor(P)
-    z = list(P.zn)
     W: list[int] = []
     lam: list[float] = []
+    if warm is not None:
+        W, lam = _warm(P, F, *warm)
+    z = P.primal(W, lam, -1, 0.0)
     p = P.pick(W, z)
     while p >= 0:
         lam_p = 0.0
@@ -382,7 +426,8 @@ def solve_rows(A, c, q, p, lb, ub, unom=None) -> RowsSolution:
         raise QPError(f"QP input rejected: {STATUS_MESSAGES[st]}", st)
     iters = [0]
     status = STATUS_OK
-    code, z, lamg = _dense(_setup(m, r, False, Av, cv, qv, pf, lbv, ubv, unv), iters)
+    code, z, lamg = _dense(_setup(m, r, False, Av, cv, qv, pf, lbv, ubv, unv), iters,
+                           (m, Av, cv, qv, pf, lbv, ubv, unv))
     if code == _INFEASIBLE:
         status = STATUS_INFEASIBLE
         code, z, lamg = _dense(_setup(m, r, True, Av, cv, qv, pf, lbv, ubv, unv), iters)

@@ -11,6 +11,8 @@
 
 #include "tfcbf_qpn.h"
 
+#include "tfcbf_qp.h"
+
 #if defined(__clang__)
 #pragma STDC FP_CONTRACT OFF
 #endif
@@ -300,15 +302,78 @@ static void qpn_polish(const qpn_problem *P, const qpn_factor *F, const int *W,
     qpn_back(F, y, lam);
 }
 
+/* The one-row problem of the main QP, for the warm start (NULL: cold start). */
+typedef struct qpn_warm_data {
+    int m;
+    const tfcbf_real *A, *c, *q, *lb, *ub, *unom;
+    tfcbf_real p;
+} qpn_warm_data;
+
+/*
+ * Start of the main problem at the one-row optimum: the task row alone with the box,
+ * solved exactly by tfcbf_qp_solve. Its active set (the task row if its multiplier is
+ * > 0, the bounds where u is clipped with a multiplier > 0, from stationarity
+ * q_i (u_i - unom_i) = lam a_i + mu_lower - mu_upper) with those multipliers is optimal
+ * for its subproblem: a valid Goldfarb-Idnani start. Factors the set into F; returns its
+ * size (0: cold start, also when the one-row solve overflows). scratch: 3 m + n entries.
+ */
+static int qpn_warm(const qpn_problem *P, qpn_factor *F, const qpn_warm_data *wd, int *W,
+                    tfcbf_real *lam, tfcbf_real *scratch)
+{
+    const int m = wd->m;
+    tfcbf_real *u = scratch, *qpw = u + m, *d = qpw + 2 * m;
+    tfcbf_real eps, lam0, un, mu_l, mu_u, tot, tail, x;
+    int i, j, a, k = 0, kk = 0;
+    if (tfcbf_qp_solve(m, wd->A, wd->c[0], wd->q, wd->p, wd->lb, wd->ub, wd->unom, qpw, u,
+                       &eps, &lam0) != TFCBF_OK) {
+        return 0;
+    }
+    if (lam0 > TFCBF_R(0.0)) {
+        W[k] = 0;
+        lam[k++] = lam0;
+    }
+    for (i = 0; i < m; ++i) {
+        un = wd->unom != NULL ? wd->unom[i] : TFCBF_R(0.0);
+        mu_l = wd->q[i] * (wd->lb[i] - un) - lam0 * wd->A[i];
+        mu_u = lam0 * wd->A[i] - wd->q[i] * (wd->ub[i] - un);
+        if (!(u[i] < wd->lb[i]) && !(u[i] > wd->lb[i]) && mu_l > TFCBF_R(0.0)) {
+            W[k] = P->ng + i;
+            lam[k++] = mu_l;
+        } else if (!(u[i] < wd->ub[i]) && !(u[i] > wd->ub[i]) && mu_u > TFCBF_R(0.0)) {
+            W[k] = P->ng + P->n + i;
+            lam[k++] = mu_u;
+        }
+    }
+    for (a = 0; a < k; ++a) { /* factor the independent ones, in order */
+        j = W[a];
+        x = lam[a];
+        qpn_project(P, F, j, d);
+        tot = TFCBF_R(0.0);
+        tail = TFCBF_R(0.0);
+        for (i = 0; i < P->n; ++i) {
+            tot = tot + d[i] * d[i];
+            if (i >= F->k) {
+                tail = tail + d[i] * d[i];
+            }
+        }
+        if (tail > TFCBF_QPN_DEP * tot && F->k < P->n) {
+            qpn_add(F, d);
+            W[kk] = j;
+            lam[kk++] = x;
+        }
+    }
+    return kk;
+}
+
 #define QPN_INFEASIBLE 1
 #define QPN_NUMERIC 2
 
 /*
- * Dense core. work: 2 n^2 + 4 n; W: n. Writes z (n) and lamg (ng). Returns 0,
+ * Dense core. work: 2 n^2 + 6 n; W: n. Writes z (n) and lamg (ng). Returns 0,
  * QPN_INFEASIBLE or QPN_NUMERIC.
  */
-static int qpn_dense(const qpn_problem *P, tfcbf_real *work, int *W, tfcbf_real *z,
-                     tfcbf_real *lamg, long *iters)
+static int qpn_dense(const qpn_problem *P, const qpn_warm_data *wd, tfcbf_real *work, int *W,
+                     tfcbf_real *z, tfcbf_real *lamg, long *iters)
 {
     const int n = P->n;
     tfcbf_real *lam = work + 2 * n * n, *d = lam + n, *rr = d + n, *acc = rr + n;
@@ -317,9 +382,10 @@ static int qpn_dense(const qpn_problem *P, tfcbf_real *work, int *W, tfcbf_real 
     qpn_factor F;
     int i, k, a, p, blk, dependent;
     qpn_factor_init(P, &F, work);
-    for (i = 0; i < n; ++i) {
-        z[i] = P->zn[i];
+    if (wd != NULL) {
+        qpn_warm(P, &F, wd, W, lam, d);
     }
+    qpn_primal(P, F.k, W, lam, -1, TFCBF_R(0.0), acc, z);
     while ((p = qpn_pick(P, F.k, W, z)) >= 0) {
         lam_p = TFCBF_R(0.0);
         for (;;) {
@@ -488,6 +554,7 @@ int tfcbf_qpn_solve(int m, int r, const tfcbf_real *A, const tfcbf_real *c,
     const int nz = TFCBF_QPN_NZ(m, r);
     tfcbf_real *buf = work, *z, *lamg, *core, s;
     qpn_problem P;
+    qpn_warm_data wd;
     long it = 0;
     int i, st, status = TFCBF_OK;
     if (m <= 0 || r < 0 || A == NULL || c == NULL || q == NULL || lb == NULL || ub == NULL ||
@@ -501,12 +568,20 @@ int tfcbf_qpn_solve(int m, int r, const tfcbf_real *A, const tfcbf_real *c,
     z = buf + (r + 1) * nz + (r + 1) + 4 * nz;
     lamg = z + nz;
     core = lamg + (r + 1);
+    wd.m = m;
+    wd.A = A;
+    wd.c = c;
+    wd.q = q;
+    wd.lb = lb;
+    wd.ub = ub;
+    wd.unom = unom;
+    wd.p = p;
     qpn_setup(m, r, 0, A, c, q, p, lb, ub, unom, buf, &P);
-    st = qpn_dense(&P, core, iwork, z, lamg, &it);
+    st = qpn_dense(&P, &wd, core, iwork, z, lamg, &it);
     if (st == QPN_INFEASIBLE) {
         status = TFCBF_QPN_INFEASIBLE;
         qpn_setup(m, r, 1, A, c, q, p, lb, ub, unom, buf, &P);
-        st = qpn_dense(&P, core, iwork, z, lamg, &it);
+        st = qpn_dense(&P, NULL, core, iwork, z, lamg, &it);
     }
     if (iters != NULL) {
         *iters = (int)it;

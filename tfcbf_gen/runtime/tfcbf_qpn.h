@@ -17,7 +17,9 @@
  * stable form: the factors J (n x n) and R (upper triangular) with J^T G_W^T = [R; 0]
  * and J J^T = D^-1 are updated by Givens rotations when a constraint joins or leaves the
  * active set W (no Gram matrix is formed, so the condition number is not squared).
- * Bounds are constraints like the rows. Start: the unconstrained minimum znom, W empty.
+ * Bounds are constraints like the rows. Start (warm): the optimum of the task row alone
+ * with the box (tfcbf_qp_solve, exact), whose active set and multipliers are optimal for
+ * that subproblem, a valid start of the method; the fallback starts cold (znom, W empty).
  * Each iteration takes the most violated constraint p (slack g_p z - b_p below
  * -TFCBF_QPN_TOL times its magnitude), d = J^T g_p, and moves along
  *     dz = J_2 d_2 (primal),   r = R^-1 d_1 (dual),   lam_W -= t r,  lam_p += t,
@@ -75,7 +77,7 @@
 /* Work entries (tfcbf_real) and integer work entries for m inputs and r hard rows. */
 #define TFCBF_QPN_WORK_SIZE(m, r) \
     (((r) + 1) * TFCBF_QPN_NZ(m, r) + 2 * TFCBF_QPN_NZ(m, r) * TFCBF_QPN_NZ(m, r) + \
-     10 * TFCBF_QPN_NZ(m, r) + 2 * ((r) + 1))
+     11 * TFCBF_QPN_NZ(m, r) + 2 * ((r) + 1))
 #define TFCBF_QPN_IWORK_SIZE(m, r) (TFCBF_QPN_NZ(m, r))
 
 #ifdef __cplusplus
