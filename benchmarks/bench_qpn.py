@@ -28,7 +28,8 @@ for p in (ROOT, ROOT / "tests", ROOT / "benchmarks"):
     if str(p) not in sys.path:
         sys.path.insert(0, str(p))
 
-from bench import BUILD, CSRC, parse_lines, record, run, sample_indices, write_inputs  # noqa
+from bench import (BUILD, CSRC, callgrind_ir, parse_lines, record, run, sample_indices,  # noqa
+                   write_inputs)
 import qpn_family  # noqa: E402
 from tfcbf_gen import api, codegen  # noqa: E402
 from tfcbf_gen import safety_step  # noqa: E402
@@ -188,6 +189,15 @@ def infeasible(d: dict, u: np.ndarray, eps: np.ndarray, tol: float = 1e-6) -> np
     return rows | box | (eps < -tol)
 
 
+def instructions(exe: Path, inst: Path, N: int) -> float:
+    """Instructions per solve (callgrind): the difference of runs with 2 and 1 timed
+    passes, divided by the instance count (deterministic, unlike the times)."""
+    sol = inst.with_suffix(".cg.out")
+    one = callgrind_ir([exe, inst, 1, sol], inst.with_suffix(".cg1"))
+    two = callgrind_ir([exe, inst, 2, sol], inst.with_suffix(".cg2"))
+    return (two - one) / N
+
+
 def measure(exe: Path, inst: Path, batches: int, d: dict, exact, tol: float = 1e-6):
     """Time one solver; its answers: status != 0 or a violation beyond ``tol`` (relative)
     counts as not solved, the others are compared with the exact solution."""
@@ -272,9 +282,10 @@ def main(argv=None) -> int:
     sets = [(f"recorded: {p.stem} closed loop", recorded_instances(p)) for p in SPECS]
     for r in (1, 2, 4, 6, 8, 10):
         sets.append((f"random, m = 3, r = {r}", synthetic(3, r, 300 if args.quick else 1000, r)))
-    print("| instances | N | own (ns) | DAQP (ns) | qrqp codegen (ns) | OSQP codegen tight / "
-          "loose (ns) | max abs u - u_own: DAQP / qrqp / OSQP tight / loose | not solved |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| instances | N | own (ns) | DAQP (ns) | own / DAQP (instructions) | qrqp codegen "
+          "(ns) | OSQP codegen tight / loose (ns) | max abs u - u_own: DAQP / qrqp / OSQP "
+          "tight / loose | not solved |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for label, d in sets:
         N, rows, m = d["A"].shape
         inst = out / (label.replace(" ", "_").replace(":", "").replace(",", "")
@@ -296,8 +307,10 @@ def main(argv=None) -> int:
 
         def cell(key, field, fmt):
             return fmt.format(res[key][field]) if key in res else "-"
+        ir_own = instructions(own, inst, N)
+        ir_daqp = instructions(daqp, inst, N) if daqp is not None else float("nan")
         print(f"| {label} | {N} | {res['own']['ns']:.0f} | {cell('daqp', 'ns', '{:.0f}')} | "
-              f"{cell('qrqp', 'ns', '{:.0f}')} | {cell('osqp_tight', 'ns', '{:.0f}')} / "
+              f"{ir_own:.0f} / {ir_daqp:.0f} | {cell('qrqp', 'ns', '{:.0f}')} | {cell('osqp_tight', 'ns', '{:.0f}')} / "
               f"{cell('osqp_loose', 'ns', '{:.0f}')} | {cell('daqp', 'max_du', '{:.1e}')} / "
               f"{cell('qrqp', 'max_du', '{:.1e}')} / {cell('osqp_tight', 'max_du', '{:.1e}')} / "
               f"{cell('osqp_loose', 'max_du', '{:.1e}')} | "
