@@ -92,8 +92,9 @@ def read_solutions(path: Path, N: int, m: int):
 
 def build_own(out: Path) -> Path:
     exe = out / "bench_qpn_own"
-    run(["gcc", *CFLAGS, "-DBENCH_OWN", "-I", RUNTIME, CSRC / "bench_qpn.c",
-         RUNTIME / "tfcbf_qpn.c", RUNTIME / "tfcbf_qp.c", RUNTIME / "tfcbf_status.c", "-o", exe,
+    srcs = [RUNTIME / f for f in ("tfcbf_qpn.c", "tfcbf_qpn_core.c", "tfcbf_qp.c",
+                                  "tfcbf_status.c")]
+    run(["gcc", *CFLAGS, "-DBENCH_OWN", "-I", RUNTIME, CSRC / "bench_qpn.c", *srcs, "-o", exe,
          "-lm"])
     return exe
 
@@ -255,7 +256,7 @@ def step_cost(out: Path, batches: int) -> list[dict]:
         srcs = [gen / f"{name}.c", gen / f"{name}_fns.c", gen / f"{name}_team.c",
                 gen / f"{name}_plant.c", gen / "tfcbf_step.c", gen / "tfcbf_qp.c",
                 gen / "tfcbf_status.c", CSRC / "bench_step.c"]
-        srcs += [gen / f for f in ("tfcbf_qpn.c", "tfcbf_safety.c") if (gen / f).exists()]
+        srcs += [gen / f for f in ("tfcbf_qpn.c", "tfcbf_qpn_core.c", "tfcbf_safety.c") if (gen / f).exists()]
         exe = out / f"bench_step_{r}"
         run(["gcc", "-O2", "-std=c99", "-I", gen, "-I", CSRC,
              f"-DTFCBF_TEAM_HEADER=\"{name}_team.h\"", f"-DTFCBF_TEAM={name}_team", *srcs,

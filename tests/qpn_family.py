@@ -99,7 +99,8 @@ class CBatch:
 def build_batch(tmp: Path, cc: str) -> CBatch:
     tmp.mkdir(parents=True, exist_ok=True)
     (tmp / "qpn_batch.c").write_text(BATCH_C)
-    sources = (cbuild.runtime_sources("tfcbf_qpn.c", "tfcbf_qp.c", "tfcbf_status.c")
+    sources = (cbuild.runtime_sources("tfcbf_qpn.c", "tfcbf_qpn_core.c", "tfcbf_qp.c",
+                                      "tfcbf_status.c")
                + [tmp / "qpn_batch.c"])
     name = Path(cc).name
     return CBatch(cbuild.build_shared(sources, tmp / f"libqpn_{name}.so", cc=cc))

@@ -214,7 +214,7 @@ def test_c_objects_warning_free_and_no_forbidden_symbols(tmp_path, real_float):
                            r"exit|abort|_exit|fopen|fwrite|sprintf|snprintf)$")
     defines = ["TFCBF_REAL_FLOAT"] if real_float else []
     for cc in cbuild.all_compilers():
-        for src in cbuild.runtime_sources("tfcbf_qpn.c", "tfcbf_safety.c"):
+        for src in cbuild.runtime_sources("tfcbf_qpn.c", "tfcbf_qpn_core.c", "tfcbf_safety.c"):
             obj = cbuild.compile_object(src, tmp_path / f"{src.stem}.o", cc=cc,
                                         defines=defines, opt="-O2")
             undefined = cbuild.undefined_symbols(obj)

@@ -11,7 +11,8 @@ import pytest
 from tfcbf_gen import api
 from tfcbf_gen.errors import SpecError
 from tfcbf_gen.robustness import robustness
-from tfcbf_gen.safety import build_rows, min_separation, stalled
+from tfcbf_gen.safety import build_rows, min_separation
+from tfcbf_gen.safety_report import stalled
 from tfcbf_gen.spec import parse_spec
 
 SWAP = Path(__file__).parent / "specs" / "safety_swap.toml"

@@ -35,7 +35,8 @@ from .sim import plant_function
 RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
                  "tfcbf_step.h", "tfcbf_step.c", "tfcbf_team.h")
 # Copied only for a spec with [safety] (a spec without it generates what it always did).
-SAFETY_RUNTIME_FILES = ("tfcbf_qpn.h", "tfcbf_qpn.c", "tfcbf_safety.h", "tfcbf_safety.c")
+SAFETY_RUNTIME_FILES = ("tfcbf_qpn.h", "tfcbf_qpn.c", "tfcbf_qpn_core.h", "tfcbf_qpn_core.c",
+                        "tfcbf_safety.h", "tfcbf_safety.c")
 
 
 def c_real(v: float) -> str:
@@ -216,9 +217,9 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     for rt in RUNTIME_FILES + (SAFETY_RUNTIME_FILES if safety else ()):
         files[rt] = _runtime(rt)
     files["Makefile"] = _template("Makefile.in").substitute(
-        name=name, extra_objs=" tfcbf_qpn.o tfcbf_safety.o" if safety else "").encode()
+        name=name, extra_objs=" tfcbf_qpn.o tfcbf_qpn_core.o tfcbf_safety.o" if safety else "").encode()
     files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(
-        name=name, extra_srcs=" tfcbf_qpn.c tfcbf_safety.c" if safety else "").encode()
+        name=name, extra_srcs=" tfcbf_qpn.c tfcbf_qpn_core.c tfcbf_safety.c" if safety else "").encode()
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
 

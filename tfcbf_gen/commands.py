@@ -53,7 +53,7 @@ def simulate(spec_path, backend: str, qp: str, output, plots) -> int:
             raise TfcbfError("the C backend always uses the exact QP; drop --qp osqp")
         source = c_harness.run_c(design, d, out)
     if spec.safety is not None:
-        from .safety import report_safety
+        from .safety_report import report_safety
         report_safety(spec, source)
     if plots:
         from .plots import plot_all

@@ -44,7 +44,7 @@ def check_report(spec: Spec | str | Path) -> str:
              f"({spec.steps} periods), integrator {spec.integrator}",
              f"coupling: {spec.coupling.model}", ""]
     if spec.safety is not None:
-        from .safety import check_lines
+        from .safety_report import check_lines
         lines[-1:-1] = check_lines(design)
     for ab in design.agents:
         agent = ab.agent
@@ -109,7 +109,7 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
                  "warnings": [w for w in ab.warnings]}
         entry.update(analysis.fixed_time_bounds(design, ab, d.value))
         if design.spec.safety is not None:
-            from .safety import bounds_entry
+            from .safety_report import bounds_entry
             bounds_entry(design.spec, ab, entry)
         out[a.name] = entry
     return {"agents": out}
@@ -152,7 +152,7 @@ def bounds_report(spec, as_json: bool = False) -> str:
         lines.append(f"  non-empty interior: {'passed' if n['passed'] else 'FAILED'}, margin "
                      f"{n['margin']:.4g} ({n['at']})")
         if "safety" in e:
-            from .safety import bounds_lines
+            from .safety_report import bounds_lines
             lines += bounds_lines(e)
         lines += [f"  warning: {w}" for w in e["warnings"]]
     return "\n".join(lines)

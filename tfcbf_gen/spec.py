@@ -17,6 +17,7 @@ from pathlib import Path
 from .errors import SpecError
 from .models import Model
 from .spec_models import check_full_row_rank, read_model
+from .spec_safety import Obstacle, Safety, read_safety  # noqa: F401 (Obstacle: re-export)
 from .spec_tasks import check_tstar, read_task
 from .syntax import Task
 from .validate import (C_KEYWORDS, check_keys, choice, identifier, number, numbers,
@@ -78,21 +79,6 @@ class Coupling:
     model: str = "none"  # "none" | "repulsion"
     gain: float = 0.3
     sigma: float = 0.5
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    center: tuple[float, ...]
-    radius: float
-
-
-@dataclass(frozen=True)
-class Safety:
-    """``[safety]``: hard separation and obstacle constraints (:mod:`tfcbf_gen.safety`)."""
-
-    min_distance: float  # |p_i - p_j| >= min_distance for every pair (0: no pair rows)
-    kappa: float  # class-K gain: dh/dt >= -kappa h (each agent takes half of a pair's)
-    obstacles: tuple[Obstacle, ...]
 
 
 @dataclass(frozen=True)
@@ -218,7 +204,6 @@ def parse_spec(text: str, path: str = "<string>") -> Spec:
                                                f"{len(a.model.output_indices('p'))}")
     safety = None
     if "safety" in raw:
-        from .spec_safety import read_safety
         safety, agents = read_safety(raw["safety"], agents_raw, agents)
     return Spec(name, description, horizon, dt, integrator, constants, agents, coupling,
                 analysis, text, path, safety)

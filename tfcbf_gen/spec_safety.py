@@ -13,14 +13,29 @@ output ``p`` of one common size; the initial states must satisfy every constrain
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 from .errors import SpecError
 from .validate import check_keys, numbers, positive, table
 
 
+@dataclass(frozen=True)
+class Obstacle:
+    center: tuple[float, ...]
+    radius: float
+
+
+@dataclass(frozen=True)
+class Safety:
+    """``[safety]``: hard separation and obstacle constraints (:mod:`tfcbf_gen.safety`)."""
+
+    min_distance: float  # |p_i - p_j| >= min_distance for every pair (0: no pair rows)
+    kappa: float  # class-K gain: dh/dt >= -kappa h (each agent takes half of a pair's)
+    obstacles: tuple[Obstacle, ...]
+
+
 def read_safety(raw, agents_raw: list, agents: tuple):
-    from .spec import Obstacle, Safety
+    """(Safety, agents with safety_kappa and the sensing neighbourhood) from the table."""
     t = table(raw, "safety")
     check_keys(t, "safety", {"min_distance", "kappa", "obstacles"})
     dist = positive(t.get("min_distance", 0.0), "safety.min_distance", strict=False)

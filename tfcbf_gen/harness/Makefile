@@ -12,7 +12,8 @@ CASADI_FLAGS = -std=c99 -ffp-contract=off -Wall -Wextra -Wno-unused-parameter
 
 HERE := $(dir $(abspath $(lastword $(MAKEFILE_LIST))))
 STRICT_SRC = $(GEN)/$(NAME).c $(GEN)/$(NAME)_team.c $(GEN)/tfcbf_step.c $(GEN)/tfcbf_qp.c \
-             $(GEN)/tfcbf_status.c $(wildcard $(GEN)/tfcbf_qpn.c $(GEN)/tfcbf_safety.c)
+             $(GEN)/tfcbf_status.c $(wildcard $(GEN)/tfcbf_qpn.c \
+             $(GEN)/tfcbf_qpn_core.c $(GEN)/tfcbf_safety.c)
 CASADI_SRC = $(GEN)/$(NAME)_fns.c $(GEN)/$(NAME)_plant.c
 OBJ = $(patsubst $(GEN)/%.c,$(BUILD)/%.o,$(STRICT_SRC) $(CASADI_SRC)) $(BUILD)/tfcbf_harness.o
 

@@ -35,7 +35,7 @@
  * constraints. With N finite constraints and n variables, the number of iterations is at
  * most (n + 1) * sum_{k=0..n} C(N, k) (computed by the solver, capped at 2^31 - 1): the
  * loop cannot stop before the optimum in exact arithmetic; only a rounding-induced cycle
- * could reach the cap (reported as TFCBF_ERR_NUMERIC). Measured: mean 5.6, at most 64
+ * could reach the cap (reported as TFCBF_ERR_NUMERIC). Measured: mean 4.2, at most 56
  * iterations on 100,000 random instances with up to 10 rows (tests/test_qpn.py).
  *
  * Infeasible hard rows (TFCBF_QPN_INFEASIBLE = 2, a defined, non-error result): the
