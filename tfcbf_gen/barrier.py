@@ -109,6 +109,10 @@ class AgentBarrier:
     function: ca.Function  # (xbar, t, mask) -> (H, dHdx_k, dHdxbar, dHdt)
     h_function: ca.Function  # xbar -> (h_1 .. h_p)
     warnings: tuple[str, ...]
+    # (xbar, t, mask) -> |d2H/dx_k2|_F, the local Lipschitz constant of dH/dx_k (the
+    # sampled-data constraint of :mod:`tfcbf_gen.controller` needs it)
+    curvature: ca.Function | None = None
+    dt: float = math.nan  # the spec's controller period
 
     @property
     def p(self) -> int:
@@ -297,9 +301,14 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
     fn = ca.Function(f"{spec.name}_{agent.name}_barrier", [xs, t, mask],
                      [ca.densify(v) for v in (H, grad[own], grad, ca.jacobian(H, t))],
                      ["xbar", "t", "mask"], ["H", "dH_dx", "dH_dxbar", "dH_dt"])
+    hess = ca.jacobian(grad[own], xs)[:, own]
+    curv_fn = ca.Function(f"{spec.name}_{agent.name}_curv", [xs, t, mask],
+                          [ca.densify(ca.sqrt(ca.sumsqr(hess)))], ["xbar", "t", "mask"],
+                          ["L"])
     switching = switching_instants(terms)
     return AgentBarrier(agent, names, offsets, own, int(xs.numel()), eta, tuple(designs),
-                        switching, fn, h_fn, tuple(dict.fromkeys(warnings)))
+                        switching, fn, h_fn, tuple(dict.fromkeys(warnings)), curv_fn,
+                        spec.dt)
 
 
 def _with_tstar(term: Term, tstar: float | None, agent: Agent) -> Term:

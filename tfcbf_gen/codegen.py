@@ -104,7 +104,9 @@ def _agent_code(code: AgentCode) -> tuple[str, str]:
                 terms_doc="; ".join(d.term.text for d in b.terms).replace("*/", "* /"),
                 alpha=c_real(t.alpha), beta=c_real(t.beta), gamma1=c_real(1.0 + 1.0 / t.mu),
                 gamma2=c_real(1.0 - 1.0 / t.mu), delta=c_real(code.delta.value),
-                slack_weight=c_real(t.slack_weight), **_sizes(b.function, code.dyn))
+                slack_weight=c_real(t.slack_weight), sampled=int(t.constraint == "sampled"),
+                dt=c_real(b.dt), theta=c_real(t.sampled_step),
+                **_sizes(b.function, code.dyn, b.curvature))
     return (_template("agent_decl.h.in").substitute(subs),
             _template("agent.c.in").substitute(subs))
 
@@ -147,6 +149,8 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
             "delta": code.delta.value, "delta_method": code.delta.method,
             "alpha": t.alpha, "beta": t.beta, "mu": t.mu, "eta": t.eta, "c_tilde": t.c_tilde,
             "slack_weight": t.slack_weight, "input_weight": list(a.input_weight),
+            "constraint": t.constraint, "sampled_step": t.sampled_step,
+            "curvature_function": f"{code.prefix}_curv",
             "u_min": [_json_number(v) for v in a.u_min],
             "u_max": [_json_number(v) for v in a.u_max],
             "switching": list(b.switching),
@@ -176,7 +180,7 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
         codes.append(AgentCode(b, prefix, dynamics_function(b.agent.model, f"{prefix}_dyn"), deltas[b.agent.name]))
     fns = []
     for c in codes:
-        fns += [c.barrier.function, c.dyn]
+        fns += [c.barrier.function, c.dyn, c.barrier.curvature]
     files = _casadi_files(f"{name}_fns", fns)
     plant = plant_function(spec)
     files.update(_casadi_files(f"{name}_plant", [plant]))

@@ -1,6 +1,7 @@
-r"""The per-agent controller step: barrier values -> QP data -> exact QP (the paper's QP).
+r"""The per-agent controller step: barrier values -> task row (a, c) -> exact QP.
 
-For agent ``k`` at time ``t`` (the paper's "QP based formulation", constraint (CLF)):
+Continuous-time row (the paper's "QP based formulation", constraint (CLF);
+``constraint = "continuous"``).  For agent ``k`` at time ``t``:
 
     a   = dH/dx_k g_k(x_k)                                 (1 x m)
     c   = delta_k - rho_k(H) - dH/dt - dH/dx_k f_k(x_k)
@@ -9,8 +10,38 @@ For agent ``k`` at time ``t`` (the paper's "QP based formulation", constraint (C
 and ``u_k, eps_k`` solve ``min 1/2 sum q_i u_i^2 + 1/2 p eps^2`` subject to
 ``a u + eps >= c``, ``eps >= 0`` and the input box (:mod:`tfcbf_gen.qp`).
 
+Sampled-data row (the default, ``constraint = "sampled"``).  The loop is sampled with period
+``dt`` and the input is held (zero-order hold).  Over one period the held input ``u`` moves
+the own state by about ``dt (f + g u)``; the one-step condition on the ZOH flow,
+
+    H(x_{i+1}, t_{i+1}) - H(x_i, t_i) >= dt (delta - rho(H(x_i, t_i)))             (D)
+
+(the discrete counterpart of (CLF), its first-order Taylor expansion), is expanded to
+second order in the step along the direction ``d = Q^{-1} a^T`` in which the QP moves the
+input (``Q = diag(q)``; without active bounds the QP's answer is ``u = lam d``).  With
+``w = a d = sum_i a_i^2 / q_i`` and the curvature ``kappa = -(g d)^T (d^2H/dx_k^2) (g d)``
+(``>= 0``: H is concave in the states),
+
+    H(x + dt g lam d) - H(x) ~ dt lam w - (dt^2 / 2) kappa lam^2 + (first order in f, t).
+
+The row ``a u >= c`` asks for ``lam = c / w``; the quadratic model has its largest ascent at
+``lam* = w / (dt kappa)``: beyond it a period overshoots the top of the barrier and the
+next sample sees the gradient reversed -- the alternation of an oscillating sampled loop
+(mechanism 1: more ascent asked than exists near the top; mechanism 2: the gradient turns
+within one period).  The sampled row therefore keeps ``a`` and caps the requirement at the
+fraction ``theta`` (``sampled_step``) of the ascent one period can give:
+
+    c_s = min(c, theta w^2 / (dt kappa))        (kappa > 0; c_s = c otherwise)
+
+This is (D) linearised in ``u`` with the step restricted to the region where the quadratic
+model still ascends, so the QP keeps one linear row and stays exact.  Where the cap is not
+active (``c <= theta w^2 / (dt kappa)``, far from the top) the row is the paper's (CLF)
+unchanged; where it is, the demanded ascent is the largest that one period can deliver, and
+``theta = 1/2`` gives 3/4 of the model's maximum increase of H.  What this implies for the
+sampled loop is stated by :func:`tfcbf_gen.sampled.sampled_guarantee`.
+
 The arithmetic here is written with Python floats in the order of the C step function
-(``runtime/tfcbf_step.c``) so that the Python and C closed loops agree to rounding.
+(``runtime/tfcbf_step.c``) so that the Python and C closed loops agree bit for bit.
 """
 
 from __future__ import annotations
@@ -40,6 +71,28 @@ def rho(r: float, alpha: float, beta: float, g1: float, g2: float) -> float:
     return 0.0
 
 
+def sampled_cap(c: float, w: float, vv: float, L: float, dt: float, theta: float) -> float:
+    """``c_s = min(c, theta w^2 / (dt kappa))`` with ``kappa = L |v|^2`` (module docstring);
+    ``c`` itself where ``kappa <= 0``.  Same operations as ``tfcbf_step_cap`` in C."""
+    kappa = L * vv
+    if kappa > 0.0:
+        cap = theta * w * w / (dt * kappa)
+        if c > cap:
+            return cap
+    return c
+
+
+@dataclass(frozen=True)
+class TaskRow:
+    """The task constraint ``a u + eps >= c`` of one step and the barrier values behind it."""
+
+    a: list[float]
+    c: float
+    H: float
+    dH_dxbar: np.ndarray
+    c_continuous: float  # the paper's (CLF) right-hand side before the sampled cap
+
+
 @dataclass(frozen=True)
 class StepResult:
     u: np.ndarray
@@ -50,9 +103,10 @@ class StepResult:
 
 
 class Controller:
-    """Agent ``k``'s controller with its resolved ``delta``."""
+    """Agent ``k``'s controller with its resolved ``delta`` and controller period ``dt``."""
 
-    def __init__(self, barrier: AgentBarrier, delta: float, qp: str = "tiny"):
+    def __init__(self, barrier: AgentBarrier, delta: float, qp: str = "tiny",
+                 dt: float | None = None):
         agent = barrier.agent
         self.barrier = barrier
         self.delta = float(delta)
@@ -63,19 +117,20 @@ class Controller:
         self.q = list(agent.input_weight)
         self.lb, self.ub = list(agent.u_min), list(agent.u_max)
         self.n, self.m = agent.model.n, agent.model.m
+        self.sampled = t.constraint == "sampled"
+        self.theta = t.sampled_step
+        self.dt = float(dt) if dt is not None else barrier.dt
+        if self.sampled and not (self.dt > 0.0):
+            raise TfcbfError(f"agent {agent.name}: the sampled constraint needs the period dt")
         self.dynamics = dynamics_function(agent.model)
         self._barrier = Evaluator(barrier.function)
         self._dynamics = Evaluator(self.dynamics)
+        self._curv = Evaluator(barrier.curvature) if self.sampled else None
         self.qp = make_qp(qp, self.m)
 
-    def step(self, xbar: np.ndarray, t: float) -> StepResult:
+    def task_row(self, xbar: np.ndarray, t: float, mask: np.ndarray) -> TaskRow:
+        """``(a, c)`` of the task row at ``(xbar, t)`` (continuous or sampled, see above)."""
         b = self.barrier
-        mask = b.mask(t)
-        if not math.isfinite(t):
-            raise TfcbfError(f"agent {b.agent.name}: the time t = {t} is not finite")
-        if not mask.any():  # task discharged: the input closest to 0 in the box
-            u0 = [lo if lo > 0.0 else (hi if hi < 0.0 else 0.0) for lo, hi in zip(self.lb, self.ub)]
-            return StepResult(np.array(u0), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
         H_, dk_, dbar_, dt_ = self._barrier(xbar, t, mask)
         H, dHdt = float(H_[0]), float(dt_[0])
         dk = dk_.tolist()
@@ -91,8 +146,37 @@ class Controller:
                 s += dk[r] * g[i * n + r]
             a.append(s)
         lf = 0.0
-        for r in range(self.n):
+        for r in range(n):
             lf += dk[r] * f[r]
         c = self.delta - rho(H, self.alpha, self.beta, self.g1, self.g2) - dHdt - lf
-        sol = self.qp.solve(a, c, self.q, self.p, self.lb, self.ub)
-        return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), H, dbar, STATUS_OK)
+        cs = c
+        if self.sampled and math.isfinite(c):
+            w = 0.0
+            for i in range(self.m):
+                w += a[i] * a[i] / self.q[i]
+            vv = 0.0  # |v|^2, v = g d, d_i = a_i / q_i
+            for r in range(n):
+                s = 0.0
+                for i in range(self.m):
+                    s += g[i * n + r] * (a[i] / self.q[i])
+                vv += s * s
+            L = float(self._curv(xbar, t, mask)[0][0])
+            cs = sampled_cap(c, w, vv, L, self.dt, self.theta)
+        return TaskRow(a, cs, H, dbar, c)
+
+    def solve(self, row: TaskRow):
+        """The exact QP on the task row (kept apart from forming the row)."""
+        return self.qp.solve(row.a, row.c, self.q, self.p, self.lb, self.ub)
+
+    def step(self, xbar: np.ndarray, t: float) -> StepResult:
+        b = self.barrier
+        mask = b.mask(t)
+        if not math.isfinite(t):
+            raise TfcbfError(f"agent {b.agent.name}: the time t = {t} is not finite")
+        if not mask.any():  # task discharged: the input closest to 0 in the box
+            u0 = [lo if lo > 0.0 else (hi if hi < 0.0 else 0.0) for lo, hi in zip(self.lb, self.ub)]
+            return StepResult(np.array(u0), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
+        row = self.task_row(xbar, t, mask)
+        sol = self.solve(row)
+        return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), row.H, row.dH_dxbar,
+                          STATUS_OK)

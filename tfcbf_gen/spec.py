@@ -41,6 +41,10 @@ class Tuning:
     delta: float | None = None  # None: "auto", estimated by [analysis].delta_method
     slack_weight: float = 1e6
     input_weight: tuple[float, ...] | float = 1.0
+    # the per-agent QP constraint (tfcbf_gen.controller): "sampled" (default, one-step
+    # condition of the zero-order-hold loop) or "continuous" (the paper's constraint (CLF))
+    constraint: str = "sampled"
+    sampled_step: float = 0.5  # theta in (0, 1]: fraction of the one-period ascent demanded
 
 
 @dataclass(frozen=True)
@@ -256,6 +260,14 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
                 values[key] = None
             else:
                 values[key] = positive(v, w, strict=False)
+        elif key == "constraint":
+            values[key] = choice(v, w, ("sampled", "continuous"))
+        elif key == "sampled_step":
+            x = number(v, w)
+            if not 0 < x <= 1:
+                raise SpecError(w, f"must lie in (0, 1] (the fraction of the largest ascent of "
+                                   f"one period that the constraint may demand), got {x!r}")
+            values[key] = x
         elif key == "input_weight":
             if isinstance(v, list):
                 ws = numbers(v, w)
