@@ -20,6 +20,8 @@ import numpy as np
 
 SKIP_FRACTION = 0.1  # the first 10 % of the horizon is not counted
 THRESHOLD = 1e-3  # relative size of a counted change: THRESHOLD * max(1, max |u|)
+LIMIT_FRACTION = 0.01  # above this alternating fraction, or
+LIMIT_RUN = 10  # a longer run, reports warn about an oscillating sampled loop
 
 
 @dataclass(frozen=True)
@@ -68,3 +70,32 @@ def chatter(u: np.ndarray, t: np.ndarray) -> Chatter:
 def team_chatter(trajectory) -> dict[str, Chatter]:
     """:func:`chatter` of every agent of a trajectory (``.t`` and ``.u[name]``)."""
     return {name: chatter(u, trajectory.t) for name, u in trajectory.u.items()}
+
+
+def table_chatter(spec, source) -> dict[str, Chatter]:
+    """:func:`chatter` per agent of a Python :class:`~tfcbf_gen.sim.Trajectory` or of a CSV
+    table read back (the C harness's output)."""
+    if hasattr(source, "u") and isinstance(source.u, dict):
+        return team_chatter(source)
+    t = source.column("t")
+    return {a.name: chatter(source.block(a.name, "u"), t) for a in spec.agents}
+
+
+def summary_text(result: dict[str, Chatter]) -> str:
+    """One line per agent: what ``simulate`` prints."""
+    lines = []
+    for name, c in result.items():
+        flag = ("" if c.fraction <= LIMIT_FRACTION and c.longest_run <= LIMIT_RUN
+                else "  <- the input alternates")
+        lines.append(f"agent {name}: alternating periods {100 * c.fraction:.2f} % of "
+                     f"{c.periods}, longest run {c.longest_run}, max |du| {c.max_jump:.4g}"
+                     + flag)
+    return "\n".join(lines)
+
+
+def summary_json(result: dict[str, Chatter], trajectory) -> dict:
+    """``simulate --json``: the trajectory file and the chatter metric per agent."""
+    return {"trajectory": str(trajectory),
+            "agents": {name: {"alternating_fraction": c.fraction, "longest_run": c.longest_run,
+                              "periods": c.periods, "max_jump": c.max_jump}
+                       for name, c in result.items()}}

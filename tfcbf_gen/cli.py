@@ -32,7 +32,7 @@ def cmd_bounds(args) -> int:
 
 def cmd_simulate(args) -> int:
     return _commands().simulate(args.spec, backend=args.backend, qp=args.qp,
-                                output=args.output, plots=args.plots)
+                                output=args.output, plots=args.plots, as_json=args.json)
 
 
 def cmd_generate(args) -> int:
@@ -74,6 +74,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("-o", "--output", default=None, help="trajectory CSV (default: "
                    "out/<name>/trajectory.csv)")
     s.add_argument("--plots", default=None, metavar="DIR", help="also write figures to DIR")
+    s.add_argument("--json", action="store_true",
+                   help="print the run's summary (chatter per agent) as JSON")
     s.set_defaults(run=cmd_simulate)
 
     s = sub.add_parser("generate", help="write the C controller")

@@ -34,7 +34,7 @@ def _write_trajectory(traj, path: Path) -> None:
     write_csv(path, traj.columns(), traj.matrix())
 
 
-def simulate(spec_path, backend: str, qp: str, output, plots) -> int:
+def simulate(spec_path, backend: str, qp: str, output, plots, as_json: bool = False) -> int:
     design = api.build(spec_path)
     spec = design.spec
     d = api.deltas(design, qp)
@@ -58,6 +58,9 @@ def simulate(spec_path, backend: str, qp: str, output, plots) -> int:
                for k, v in d.items()}
         plot_all(source, spec=spec, design=design, eps_max=eps, out_dir=Path(plots))
     sys.stderr.write(f"wrote {out}\n")
+    from .chatter import summary_json, summary_text, table_chatter
+    result = table_chatter(spec, source)
+    _print(reports.to_json(summary_json(result, out)) if as_json else summary_text(result))
     return 0
 
 

@@ -55,6 +55,11 @@ def check_report(spec: Spec | str | Path) -> str:
         lines.append(f"  tuning: alpha {t.alpha:g}, beta {t.beta:g}, mu {t.mu:g}, eta {t.eta:g}, "
                      f"C~ {t.c_tilde:g}, delta {'auto' if t.delta is None else t.delta}, "
                      f"slack weight {t.slack_weight:g}")
+        lines.append(f"  QP row: constraint {t.constraint}"
+                     + (f" (sampled_step {t.sampled_step:g} at dt {format_number(spec.dt)} s)"
+                        if t.constraint == "sampled" else
+                        " (the paper's (CLF) at the samples; warning: its sampled loop may "
+                        "alternate near the top of the barrier, see bounds)"))
         lines.append(f"  barrier terms ({agent.barrier.gamma} gamma, init "
                      f"{agent.barrier.init}, predicate form {agent.barrier.predicate_form}):")
         for j, d in enumerate(ab.terms):
@@ -80,6 +85,8 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
     chosen = api.deltas(design, qp)
     traj_est = None
     out = {}
+    from .sampled import team_sampled
+    samp = team_sampled(design, {k: v.value for k, v in chosen.items()}, qp)
     for ab in design.agents:
         a = ab.agent
         est = {"fixed": a.tuning.delta,
@@ -105,6 +112,13 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
                  "nonempty": {"passed": ne.passed, "margin": ne.margin, "at": ne.where},
                  "warnings": [w for w in ab.warnings]}
         entry.update(analysis.fixed_time_bounds(design, ab, d.value))
+        entry["constraint"] = a.tuning.constraint
+        entry["sampled_loop"] = samp[a.name]
+        entry["warnings"] += samp[a.name]["warnings"]
+        if a.tuning.constraint == "continuous" and not top.passed:
+            entry["warnings"].append(f"{a.name}: constraint = \"continuous\" and the rho "
+                                     "condition with delta fails: the sampled loop is likely "
+                                     "to alternate near the top of the barrier")
         out[a.name] = entry
     return {"agents": out}
 
@@ -140,9 +154,17 @@ def bounds_report(spec, as_json: bool = False) -> str:
         lines.append(f"  rho condition with delta (QP feasible at the top without slack): "
                      f"{'passed' if r2['passed'] else 'FAILED'}, margin {r2['margin']:.4g} "
                      f"({r2['at']})" + ("" if r2["passed"] else
-                                        "; expect slack or an oscillating sampled loop there"))
+                                        "; expect slack there" + (
+                                            " and an oscillating sampled loop"
+                                            if e["constraint"] == "continuous" else
+                                            " (the sampled row caps the demand)")))
         lines.append(f"  non-empty interior: {'passed' if n['passed'] else 'FAILED'}, margin "
                      f"{n['margin']:.4g} ({n['at']})")
+        s, c = e["sampled_loop"], e["sampled_loop"]["chatter"]
+        lines.append(f"  sampled loop (dt = {s['dt']:g} s, constraint {e['constraint']}): "
+                     f"one-step rate a3 = {s['a3']:.4g}, V* = {s['V_star']:.4g}; {s['note']}")
+        lines.append(f"  sampled loop input: alternating periods "
+                     f"{100 * c['alternating_fraction']:.2f} %, longest run {c['longest_run']}")
         lines += [f"  warning: {w}" for w in e["warnings"]]
     return "\n".join(lines)
 

@@ -29,6 +29,9 @@ const tfcbf_agent_config paper_example_r1_config = {
     .u_min = paper_example_r1_u_min,
     .u_max = paper_example_r1_u_max,
     .deactivation = paper_example_r1_deactivation,
+    .sampled = 1,
+    .dt = TFCBF_R(0.01),
+    .theta = TFCBF_R(0.5),
 };
 
 int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
@@ -40,8 +43,12 @@ int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[40];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
     int iw[1];
     const tfcbf_real *arg[3];
     tfcbf_real *res[4];
@@ -78,7 +85,21 @@ int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (paper_example_r1_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    return tfcbf_step_qp(&paper_example_r1_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_row(&paper_example_r1_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    if (i != TFCBF_OK) {
+        return i;
+    }
+    if (paper_example_r1_config.sampled && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c) */
+        wsum = tfcbf_step_directions(&paper_example_r1_config, work, g, &vv);
+        arg[0] = xbar;
+        res[0] = &L;
+        if (paper_example_r1_curv(arg, res, iw, w, 0) != 0) {
+            return TFCBF_ERR_EVAL;
+        }
+        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_r1_config.dt, paper_example_r1_config.theta);
+    }
+    return tfcbf_step_solve(&paper_example_r1_config, work, c, work + 3, u, eps);
 }
 
 /* ---- agent r2 ------------------------------------------------------------------- */
@@ -103,6 +124,9 @@ const tfcbf_agent_config paper_example_r2_config = {
     .u_min = paper_example_r2_u_min,
     .u_max = paper_example_r2_u_max,
     .deactivation = paper_example_r2_deactivation,
+    .sampled = 1,
+    .dt = TFCBF_R(0.01),
+    .theta = TFCBF_R(0.5),
 };
 
 int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
@@ -114,8 +138,12 @@ int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[40];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
     int iw[1];
     const tfcbf_real *arg[3];
     tfcbf_real *res[4];
@@ -152,7 +180,21 @@ int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (paper_example_r2_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    return tfcbf_step_qp(&paper_example_r2_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_row(&paper_example_r2_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    if (i != TFCBF_OK) {
+        return i;
+    }
+    if (paper_example_r2_config.sampled && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c) */
+        wsum = tfcbf_step_directions(&paper_example_r2_config, work, g, &vv);
+        arg[0] = xbar;
+        res[0] = &L;
+        if (paper_example_r2_curv(arg, res, iw, w, 0) != 0) {
+            return TFCBF_ERR_EVAL;
+        }
+        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_r2_config.dt, paper_example_r2_config.theta);
+    }
+    return tfcbf_step_solve(&paper_example_r2_config, work, c, work + 3, u, eps);
 }
 
 /* ---- agent r3 ------------------------------------------------------------------- */
@@ -177,6 +219,9 @@ const tfcbf_agent_config paper_example_r3_config = {
     .u_min = paper_example_r3_u_min,
     .u_max = paper_example_r3_u_max,
     .deactivation = paper_example_r3_deactivation,
+    .sampled = 1,
+    .dt = TFCBF_R(0.01),
+    .theta = TFCBF_R(0.5),
 };
 
 int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
@@ -188,8 +233,12 @@ int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[40];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
     int iw[1];
     const tfcbf_real *arg[3];
     tfcbf_real *res[4];
@@ -226,6 +275,20 @@ int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (paper_example_r3_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    return tfcbf_step_qp(&paper_example_r3_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_row(&paper_example_r3_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    if (i != TFCBF_OK) {
+        return i;
+    }
+    if (paper_example_r3_config.sampled && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c) */
+        wsum = tfcbf_step_directions(&paper_example_r3_config, work, g, &vv);
+        arg[0] = xbar;
+        res[0] = &L;
+        if (paper_example_r3_curv(arg, res, iw, w, 0) != 0) {
+            return TFCBF_ERR_EVAL;
+        }
+        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_r3_config.dt, paper_example_r3_config.theta);
+    }
+    return tfcbf_step_solve(&paper_example_r3_config, work, c, work + 3, u, eps);
 }
 

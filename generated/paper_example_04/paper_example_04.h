@@ -19,7 +19,7 @@ extern "C" {
 #endif
 
 #define PAPER_EXAMPLE_04_N_AGENTS 3
-#define PAPER_EXAMPLE_04_DT TFCBF_R(0.005)
+#define PAPER_EXAMPLE_04_DT TFCBF_R(0.01)
 
 /* Agent r1: omnidirectional, V = {r1, r2, r3}. */
 #define PAPER_EXAMPLE_04_R1_N 3          /* own states */

@@ -36,6 +36,9 @@ extern "C" {
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -488,8 +491,400 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r1_dyn_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* paper_example_04_r2_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
+/* paper_example_04_r1_curv:(xbar[9],t,mask[3])->(L) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39;
+  a00=-5.;
+  a01=7.7000000000000002e+00;
+  a02=arg[0]? arg[0][0] : 0;
+  a03=arg[0]? arg[0][6] : 0;
+  a03=(a02-a03);
+  a04=casadi_sq(a03);
+  a05=arg[0]? arg[0][1] : 0;
+  a06=-8.0000000000000004e-01;
+  a06=(a05+a06);
+  a07=arg[0]? arg[0][7] : 0;
+  a06=(a06-a07);
+  a07=casadi_sq(a06);
+  a04=(a04+a07);
+  a07=1.0000000000000001e-09;
+  a04=(a04+a07);
+  a04=sqrt(a04);
+  a01=(a01-a04);
+  a08=-1.1549952565835097e+01;
+  a09=-4.6141716124060608e-02;
+  a10=arg[1]? arg[1][0] : 0;
+  a09=(a09*a10);
+  a09=exp(a09);
+  a08=(a08*a09);
+  a09=3.8499841886116992e+00;
+  a08=(a08+a09);
+  a01=(a01-a08);
+  a08=1.0000000000000000e+20;
+  a09=1.;
+  a11=arg[2]? arg[2][1] : 0;
+  a11=(a09-a11);
+  a11=(a08*a11);
+  a01=(a01+a11);
+  a11=2.;
+  a12=8.0000000000000004e-01;
+  a12=(a02+a12);
+  a13=arg[0]? arg[0][3] : 0;
+  a12=(a12-a13);
+  a13=casadi_sq(a12);
+  a14=arg[0]? arg[0][4] : 0;
+  a14=(a05-a14);
+  a15=casadi_sq(a14);
+  a13=(a13+a15);
+  a13=(a13+a07);
+  a13=sqrt(a13);
+  a15=(a11-a13);
+  a16=-2.9999525658350974e+00;
+  a17=-7.6902860206767690e-02;
+  a17=(a17*a10);
+  a17=exp(a17);
+  a17=(a16*a17);
+  a18=9.9998418861169913e-01;
+  a17=(a17+a18);
+  a15=(a15-a17);
+  a17=arg[2]? arg[2][0] : 0;
+  a17=(a09-a17);
+  a17=(a08*a17);
+  a15=(a15+a17);
+  a17=casadi_fmin(a15,a01);
+  a19=-1.2000000000000000e+00;
+  a02=(a02-a19);
+  a19=casadi_sq(a02);
+  a20=1.2000000000000000e+00;
+  a05=(a05-a20);
+  a20=casadi_sq(a05);
+  a19=(a19+a20);
+  a19=(a19+a07);
+  a19=sqrt(a19);
+  a11=(a11-a19);
+  a07=-1.6479184330021650e-02;
+  a07=(a07*a10);
+  a07=exp(a07);
+  a16=(a16*a07);
+  a16=(a16+a18);
+  a11=(a11-a16);
+  a16=arg[2]? arg[2][2] : 0;
+  a16=(a09-a16);
+  a08=(a08*a16);
+  a11=(a11+a08);
+  a08=casadi_fmin(a17,a11);
+  a16=(a01-a08);
+  a16=(a00*a16);
+  a16=exp(a16);
+  a18=-2.0000000000000001e-01;
+  a07=(a15-a08);
+  a07=(a00*a07);
+  a07=exp(a07);
+  a10=(a07+a16);
+  a08=(a11-a08);
+  a08=(a00*a08);
+  a08=exp(a08);
+  a10=(a10+a08);
+  a18=(a18/a10);
+  a20=(a16*a18);
+  a20=(a00*a20);
+  a21=(a01<=a15);
+  a22=(a15<=a01);
+  a23=(a22+a21);
+  a21=(a21/a23);
+  a24=(a17<=a11);
+  a25=(a11<=a17);
+  a26=(a24+a25);
+  a24=(a24/a26);
+  a27=(a08*a18);
+  a27=(a00*a27);
+  a09=(a09-a27);
+  a09=(a09-a20);
+  a28=(a07*a18);
+  a28=(a00*a28);
+  a09=(a09-a28);
+  a29=(a24*a09);
+  a30=(a21*a29);
+  a20=(a20+a30);
+  a30=(2.*a04);
+  a20=(a20/a30);
+  a31=(-a20);
+  a31=(2.*a31);
+  a32=(2.*a03);
+  a30=(a20/a30);
+  a33=(2.*a03);
+  a33=(a30*a33);
+  a33=(2.*a33);
+  a22=(a22/a23);
+  a23=(a12/a13);
+  a34=(a22*a23);
+  a03=(a03/a04);
+  a35=(a21*a03);
+  a34=(a34+a35);
+  a34=(a24*a34);
+  a25=(a25/a26);
+  a26=(a02/a19);
+  a35=(a25*a26);
+  a34=(a34+a35);
+  a03=(a34-a03);
+  a03=(a00*a03);
+  a35=(a18*a03);
+  a10=(a18/a10);
+  a23=(a34-a23);
+  a23=(a00*a23);
+  a36=(a07*a23);
+  a03=(a16*a03);
+  a36=(a36+a03);
+  a34=(a34-a26);
+  a34=(a00*a34);
+  a26=(a08*a34);
+  a36=(a36+a26);
+  a36=(a10*a36);
+  a35=(a35-a36);
+  a35=(a16*a35);
+  a35=(a00*a35);
+  a26=(a01<=a15);
+  a15=(a15<=a01);
+  a01=(a15+a26);
+  a26=(a26/a01);
+  a03=(a17<=a11);
+  a11=(a11<=a17);
+  a17=(a03+a11);
+  a03=(a03/a17);
+  a23=(a18*a23);
+  a23=(a23-a36);
+  a23=(a07*a23);
+  a23=(a00*a23);
+  a37=(a35+a23);
+  a34=(a18*a34);
+  a34=(a34-a36);
+  a34=(a08*a34);
+  a34=(a00*a34);
+  a37=(a37+a34);
+  a36=(a03*a37);
+  a38=(a26*a36);
+  a35=(a35-a38);
+  a33=(a33-a35);
+  a35=(2.*a04);
+  a33=(a33/a35);
+  a38=(a32*a33);
+  a31=(a31+a38);
+  a29=(a22*a29);
+  a28=(a28+a29);
+  a29=(2.*a13);
+  a28=(a28/a29);
+  a38=(-a28);
+  a38=(2.*a38);
+  a39=(2.*a12);
+  a29=(a28/a29);
+  a12=(2.*a12);
+  a12=(a29*a12);
+  a12=(2.*a12);
+  a15=(a15/a01);
+  a36=(a15*a36);
+  a23=(a23-a36);
+  a12=(a12-a23);
+  a23=(2.*a13);
+  a12=(a12/a23);
+  a36=(a39*a12);
+  a38=(a38+a36);
+  a31=(a31+a38);
+  a38=(2.*a02);
+  a09=(a25*a09);
+  a27=(a27+a09);
+  a09=(2.*a19);
+  a27=(a27/a09);
+  a09=(a27/a09);
+  a02=(2.*a02);
+  a02=(a09*a02);
+  a02=(2.*a02);
+  a11=(a11/a17);
+  a37=(a11*a37);
+  a34=(a34-a37);
+  a02=(a02-a34);
+  a34=(2.*a19);
+  a02=(a02/a34);
+  a37=(a38*a02);
+  a17=(-a27);
+  a17=(2.*a17);
+  a37=(a37+a17);
+  a31=(a31+a37);
+  a31=casadi_sq(a31);
+  a37=(2.*a06);
+  a30=(a30*a37);
+  a30=(2.*a30);
+  a13=(a14/a13);
+  a22=(a22*a13);
+  a04=(a06/a04);
+  a21=(a21*a04);
+  a22=(a22+a21);
+  a24=(a24*a22);
+  a19=(a05/a19);
+  a25=(a25*a19);
+  a24=(a24+a25);
+  a04=(a24-a04);
+  a04=(a00*a04);
+  a25=(a18*a04);
+  a13=(a24-a13);
+  a13=(a00*a13);
+  a22=(a07*a13);
+  a04=(a16*a04);
+  a22=(a22+a04);
+  a24=(a24-a19);
+  a24=(a00*a24);
+  a19=(a08*a24);
+  a22=(a22+a19);
+  a10=(a10*a22);
+  a25=(a25-a10);
+  a16=(a16*a25);
+  a16=(a00*a16);
+  a13=(a18*a13);
+  a13=(a13-a10);
+  a07=(a07*a13);
+  a07=(a00*a07);
+  a13=(a16+a07);
+  a18=(a18*a24);
+  a18=(a18-a10);
+  a08=(a08*a18);
+  a00=(a00*a08);
+  a13=(a13+a00);
+  a03=(a03*a13);
+  a26=(a26*a03);
+  a16=(a16-a26);
+  a30=(a30-a16);
+  a30=(a30/a35);
+  a32=(a32*a30);
+  a35=(2.*a14);
+  a29=(a29*a35);
+  a29=(2.*a29);
+  a15=(a15*a03);
+  a07=(a07-a15);
+  a29=(a29-a07);
+  a29=(a29/a23);
+  a39=(a39*a29);
+  a32=(a32+a39);
+  a39=(2.*a05);
+  a09=(a09*a39);
+  a09=(2.*a09);
+  a11=(a11*a13);
+  a00=(a00-a11);
+  a09=(a09-a00);
+  a09=(a09/a34);
+  a38=(a38*a09);
+  a32=(a32+a38);
+  a32=casadi_sq(a32);
+  a31=(a31+a32);
+  a06=(2.*a06);
+  a33=(a06*a33);
+  a14=(2.*a14);
+  a12=(a14*a12);
+  a33=(a33+a12);
+  a05=(2.*a05);
+  a02=(a05*a02);
+  a33=(a33+a02);
+  a33=casadi_sq(a33);
+  a31=(a31+a33);
+  a20=(-a20);
+  a20=(2.*a20);
+  a06=(a06*a30);
+  a20=(a20+a06);
+  a28=(-a28);
+  a28=(2.*a28);
+  a14=(a14*a29);
+  a28=(a28+a14);
+  a20=(a20+a28);
+  a27=(-a27);
+  a27=(2.*a27);
+  a05=(a05*a09);
+  a27=(a27+a05);
+  a20=(a20+a27);
+  a20=casadi_sq(a20);
+  a31=(a31+a20);
+  a31=sqrt(a31);
+  if (res[0]!=0) res[0][0]=a31;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r1_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r1_curv_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r1_curv_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r1_curv_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r1_curv_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r1_curv_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r1_curv_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real paper_example_04_r1_curv_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r1_curv_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xbar";
+    case 1: return "t";
+    case 2: return "mask";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r1_curv_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "L";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r1_curv_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r1_curv_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r1_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r1_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_example_04_r2_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
@@ -696,7 +1091,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r2_barrier(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r2_barrier_checkout(void) {
@@ -777,7 +1172,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r2_barrier_work_bytes(casadi_int *sz_a
 }
 
 /* paper_example_04_r2_dyn:(x[3])->(f[3],g[3x3]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
@@ -821,7 +1216,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r2_dyn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r2_dyn_checkout(void) {
@@ -893,8 +1288,401 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r2_dyn_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
+/* paper_example_04_r2_curv:(xbar[9],t,mask[3])->(L) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39;
+  a00=-5.;
+  a01=4.;
+  a02=arg[0]? arg[0][3] : 0;
+  a03=1.2000000000000000e+00;
+  a04=(a02-a03);
+  a05=casadi_sq(a04);
+  a06=arg[0]? arg[0][4] : 0;
+  a03=(a06-a03);
+  a07=casadi_sq(a03);
+  a05=(a05+a07);
+  a07=1.0000000000000001e-09;
+  a05=(a05+a07);
+  a05=sqrt(a05);
+  a01=(a01-a05);
+  a08=-5.9999525658350974e+00;
+  a09=-3.5493627787738936e-02;
+  a10=arg[1]? arg[1][0] : 0;
+  a09=(a09*a10);
+  a09=exp(a09);
+  a08=(a08*a09);
+  a09=1.9999841886116991e+00;
+  a08=(a08+a09);
+  a01=(a01-a08);
+  a08=1.0000000000000000e+20;
+  a09=1.;
+  a11=arg[2]? arg[2][1] : 0;
+  a11=(a09-a11);
+  a11=(a08*a11);
+  a01=(a01+a11);
+  a11=2.;
+  a12=8.0000000000000004e-01;
+  a13=(a02-a12);
+  a14=arg[0]? arg[0][0] : 0;
+  a13=(a13-a14);
+  a14=casadi_sq(a13);
+  a15=arg[0]? arg[0][1] : 0;
+  a15=(a06-a15);
+  a16=casadi_sq(a15);
+  a14=(a14+a16);
+  a14=(a14+a07);
+  a14=sqrt(a14);
+  a11=(a11-a14);
+  a16=-2.9999525658350974e+00;
+  a17=-7.6902860206767690e-02;
+  a17=(a17*a10);
+  a17=exp(a17);
+  a16=(a16*a17);
+  a17=9.9998418861169913e-01;
+  a16=(a16+a17);
+  a11=(a11-a16);
+  a16=arg[2]? arg[2][0] : 0;
+  a16=(a09-a16);
+  a16=(a08*a16);
+  a11=(a11+a16);
+  a16=casadi_fmin(a11,a01);
+  a17=5.;
+  a02=(a02+a12);
+  a12=arg[0]? arg[0][6] : 0;
+  a02=(a02-a12);
+  a12=casadi_sq(a02);
+  a18=arg[0]? arg[0][7] : 0;
+  a06=(a06-a18);
+  a18=casadi_sq(a06);
+  a12=(a12+a18);
+  a12=(a12+a07);
+  a12=sqrt(a12);
+  a17=(a17-a12);
+  a07=-7.4999525658350974e+00;
+  a18=-1.6479184330021650e-02;
+  a18=(a18*a10);
+  a18=exp(a18);
+  a07=(a07*a18);
+  a18=2.4999841886116991e+00;
+  a07=(a07+a18);
+  a17=(a17-a07);
+  a07=arg[2]? arg[2][2] : 0;
+  a07=(a09-a07);
+  a08=(a08*a07);
+  a17=(a17+a08);
+  a08=casadi_fmin(a16,a17);
+  a07=(a01-a08);
+  a07=(a00*a07);
+  a07=exp(a07);
+  a18=-2.0000000000000001e-01;
+  a10=(a11-a08);
+  a10=(a00*a10);
+  a10=exp(a10);
+  a19=(a10+a07);
+  a08=(a17-a08);
+  a08=(a00*a08);
+  a08=exp(a08);
+  a19=(a19+a08);
+  a18=(a18/a19);
+  a20=(a07*a18);
+  a20=(a00*a20);
+  a21=(a01<=a11);
+  a22=(a11<=a01);
+  a23=(a22+a21);
+  a21=(a21/a23);
+  a24=(a16<=a17);
+  a25=(a17<=a16);
+  a26=(a24+a25);
+  a24=(a24/a26);
+  a27=(a08*a18);
+  a27=(a00*a27);
+  a09=(a09-a27);
+  a09=(a09-a20);
+  a28=(a10*a18);
+  a28=(a00*a28);
+  a09=(a09-a28);
+  a29=(a24*a09);
+  a30=(a21*a29);
+  a20=(a20+a30);
+  a30=(2.*a05);
+  a20=(a20/a30);
+  a31=(-a20);
+  a31=(2.*a31);
+  a32=(2.*a04);
+  a30=(a20/a30);
+  a33=(2.*a04);
+  a33=(a30*a33);
+  a33=(2.*a33);
+  a22=(a22/a23);
+  a23=(a13/a14);
+  a34=(a22*a23);
+  a04=(a04/a05);
+  a35=(a21*a04);
+  a34=(a34+a35);
+  a34=(a24*a34);
+  a25=(a25/a26);
+  a26=(a02/a12);
+  a35=(a25*a26);
+  a34=(a34+a35);
+  a04=(a34-a04);
+  a04=(a00*a04);
+  a35=(a18*a04);
+  a19=(a18/a19);
+  a23=(a34-a23);
+  a23=(a00*a23);
+  a36=(a10*a23);
+  a04=(a07*a04);
+  a36=(a36+a04);
+  a34=(a34-a26);
+  a34=(a00*a34);
+  a26=(a08*a34);
+  a36=(a36+a26);
+  a36=(a19*a36);
+  a35=(a35-a36);
+  a35=(a07*a35);
+  a35=(a00*a35);
+  a26=(a01<=a11);
+  a11=(a11<=a01);
+  a01=(a11+a26);
+  a26=(a26/a01);
+  a04=(a16<=a17);
+  a17=(a17<=a16);
+  a16=(a04+a17);
+  a04=(a04/a16);
+  a23=(a18*a23);
+  a23=(a23-a36);
+  a23=(a10*a23);
+  a23=(a00*a23);
+  a37=(a35+a23);
+  a34=(a18*a34);
+  a34=(a34-a36);
+  a34=(a08*a34);
+  a34=(a00*a34);
+  a37=(a37+a34);
+  a36=(a04*a37);
+  a38=(a26*a36);
+  a35=(a35-a38);
+  a33=(a33-a35);
+  a35=(2.*a05);
+  a33=(a33/a35);
+  a38=(a32*a33);
+  a31=(a31+a38);
+  a29=(a22*a29);
+  a28=(a28+a29);
+  a29=(2.*a14);
+  a28=(a28/a29);
+  a38=(-a28);
+  a38=(2.*a38);
+  a39=(2.*a13);
+  a29=(a28/a29);
+  a13=(2.*a13);
+  a13=(a29*a13);
+  a13=(2.*a13);
+  a11=(a11/a01);
+  a36=(a11*a36);
+  a23=(a23-a36);
+  a13=(a13-a23);
+  a23=(2.*a14);
+  a13=(a13/a23);
+  a36=(a39*a13);
+  a38=(a38+a36);
+  a31=(a31+a38);
+  a38=(2.*a02);
+  a09=(a25*a09);
+  a27=(a27+a09);
+  a09=(2.*a12);
+  a27=(a27/a09);
+  a09=(a27/a09);
+  a02=(2.*a02);
+  a02=(a09*a02);
+  a02=(2.*a02);
+  a17=(a17/a16);
+  a37=(a17*a37);
+  a34=(a34-a37);
+  a02=(a02-a34);
+  a34=(2.*a12);
+  a02=(a02/a34);
+  a37=(a38*a02);
+  a16=(-a27);
+  a16=(2.*a16);
+  a37=(a37+a16);
+  a31=(a31+a37);
+  a31=casadi_sq(a31);
+  a37=(2.*a03);
+  a30=(a30*a37);
+  a30=(2.*a30);
+  a14=(a15/a14);
+  a22=(a22*a14);
+  a05=(a03/a05);
+  a21=(a21*a05);
+  a22=(a22+a21);
+  a24=(a24*a22);
+  a12=(a06/a12);
+  a25=(a25*a12);
+  a24=(a24+a25);
+  a05=(a24-a05);
+  a05=(a00*a05);
+  a25=(a18*a05);
+  a14=(a24-a14);
+  a14=(a00*a14);
+  a22=(a10*a14);
+  a05=(a07*a05);
+  a22=(a22+a05);
+  a24=(a24-a12);
+  a24=(a00*a24);
+  a12=(a08*a24);
+  a22=(a22+a12);
+  a19=(a19*a22);
+  a25=(a25-a19);
+  a07=(a07*a25);
+  a07=(a00*a07);
+  a14=(a18*a14);
+  a14=(a14-a19);
+  a10=(a10*a14);
+  a10=(a00*a10);
+  a14=(a07+a10);
+  a18=(a18*a24);
+  a18=(a18-a19);
+  a08=(a08*a18);
+  a00=(a00*a08);
+  a14=(a14+a00);
+  a04=(a04*a14);
+  a26=(a26*a04);
+  a07=(a07-a26);
+  a30=(a30-a07);
+  a30=(a30/a35);
+  a32=(a32*a30);
+  a35=(2.*a15);
+  a29=(a29*a35);
+  a29=(2.*a29);
+  a11=(a11*a04);
+  a10=(a10-a11);
+  a29=(a29-a10);
+  a29=(a29/a23);
+  a39=(a39*a29);
+  a32=(a32+a39);
+  a39=(2.*a06);
+  a09=(a09*a39);
+  a09=(2.*a09);
+  a17=(a17*a14);
+  a00=(a00-a17);
+  a09=(a09-a00);
+  a09=(a09/a34);
+  a38=(a38*a09);
+  a32=(a32+a38);
+  a32=casadi_sq(a32);
+  a31=(a31+a32);
+  a03=(2.*a03);
+  a33=(a03*a33);
+  a15=(2.*a15);
+  a13=(a15*a13);
+  a33=(a33+a13);
+  a06=(2.*a06);
+  a02=(a06*a02);
+  a33=(a33+a02);
+  a33=casadi_sq(a33);
+  a31=(a31+a33);
+  a20=(-a20);
+  a20=(2.*a20);
+  a03=(a03*a30);
+  a20=(a20+a03);
+  a28=(-a28);
+  a28=(2.*a28);
+  a15=(a15*a29);
+  a28=(a28+a15);
+  a20=(a20+a28);
+  a27=(-a27);
+  a27=(2.*a27);
+  a06=(a06*a09);
+  a27=(a27+a06);
+  a20=(a20+a27);
+  a20=casadi_sq(a20);
+  a31=(a31+a20);
+  a31=sqrt(a31);
+  if (res[0]!=0) res[0][0]=a31;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r2_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r2_curv_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r2_curv_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r2_curv_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r2_curv_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r2_curv_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r2_curv_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real paper_example_04_r2_curv_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r2_curv_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xbar";
+    case 1: return "t";
+    case 2: return "mask";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r2_curv_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "L";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r2_curv_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r2_curv_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r2_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r2_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* paper_example_04_r3_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
@@ -1100,7 +1888,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_barrier(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_barrier_checkout(void) {
@@ -1181,7 +1969,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r3_barrier_work_bytes(casadi_int *sz_a
 }
 
 /* paper_example_04_r3_dyn:(x[3])->(f[3],g[3x3]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
@@ -1225,7 +2013,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn_checkout(void) {
@@ -1292,6 +2080,398 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn_work(casadi_int *sz_arg, casadi
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_example_04_r3_curv:(xbar[9],t,mask[3])->(L) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39;
+  a00=-5.;
+  a01=5.;
+  a02=arg[0]? arg[0][6] : 0;
+  a03=1.2000000000000000e+00;
+  a03=(a02-a03);
+  a04=casadi_sq(a03);
+  a05=arg[0]? arg[0][7] : 0;
+  a06=-1.2000000000000000e+00;
+  a06=(a05-a06);
+  a07=casadi_sq(a06);
+  a04=(a04+a07);
+  a07=1.0000000000000001e-09;
+  a04=(a04+a07);
+  a04=sqrt(a04);
+  a08=(a01-a04);
+  a09=-7.4999525658350974e+00;
+  a10=-2.3070858062030304e-02;
+  a11=arg[1]? arg[1][0] : 0;
+  a10=(a10*a11);
+  a10=exp(a10);
+  a10=(a09*a10);
+  a12=2.4999841886116991e+00;
+  a10=(a10+a12);
+  a08=(a08-a10);
+  a10=1.0000000000000000e+20;
+  a13=1.;
+  a14=arg[2]? arg[2][1] : 0;
+  a14=(a13-a14);
+  a14=(a10*a14);
+  a08=(a08+a14);
+  a14=7.7000000000000002e+00;
+  a15=arg[0]? arg[0][0] : 0;
+  a15=(a02-a15);
+  a16=casadi_sq(a15);
+  a17=-8.0000000000000004e-01;
+  a17=(a05-a17);
+  a18=arg[0]? arg[0][1] : 0;
+  a17=(a17-a18);
+  a18=casadi_sq(a17);
+  a16=(a16+a18);
+  a16=(a16+a07);
+  a16=sqrt(a16);
+  a14=(a14-a16);
+  a18=-1.1549952565835097e+01;
+  a19=-4.6141716124060608e-02;
+  a19=(a19*a11);
+  a19=exp(a19);
+  a18=(a18*a19);
+  a19=3.8499841886116992e+00;
+  a18=(a18+a19);
+  a14=(a14-a18);
+  a18=arg[2]? arg[2][0] : 0;
+  a18=(a13-a18);
+  a18=(a10*a18);
+  a14=(a14+a18);
+  a18=casadi_fmin(a14,a08);
+  a19=8.0000000000000004e-01;
+  a02=(a02-a19);
+  a19=arg[0]? arg[0][3] : 0;
+  a02=(a02-a19);
+  a19=casadi_sq(a02);
+  a20=arg[0]? arg[0][4] : 0;
+  a05=(a05-a20);
+  a20=casadi_sq(a05);
+  a19=(a19+a20);
+  a19=(a19+a07);
+  a19=sqrt(a19);
+  a01=(a01-a19);
+  a07=-1.6479184330021650e-02;
+  a07=(a07*a11);
+  a07=exp(a07);
+  a09=(a09*a07);
+  a09=(a09+a12);
+  a01=(a01-a09);
+  a09=arg[2]? arg[2][2] : 0;
+  a09=(a13-a09);
+  a10=(a10*a09);
+  a01=(a01+a10);
+  a10=casadi_fmin(a18,a01);
+  a09=(a08-a10);
+  a09=(a00*a09);
+  a09=exp(a09);
+  a12=-2.0000000000000001e-01;
+  a07=(a14-a10);
+  a07=(a00*a07);
+  a07=exp(a07);
+  a11=(a07+a09);
+  a10=(a01-a10);
+  a10=(a00*a10);
+  a10=exp(a10);
+  a11=(a11+a10);
+  a12=(a12/a11);
+  a20=(a09*a12);
+  a20=(a00*a20);
+  a21=(a08<=a14);
+  a22=(a14<=a08);
+  a23=(a22+a21);
+  a21=(a21/a23);
+  a24=(a18<=a01);
+  a25=(a01<=a18);
+  a26=(a24+a25);
+  a24=(a24/a26);
+  a27=(a10*a12);
+  a27=(a00*a27);
+  a13=(a13-a27);
+  a13=(a13-a20);
+  a28=(a07*a12);
+  a28=(a00*a28);
+  a13=(a13-a28);
+  a29=(a24*a13);
+  a30=(a21*a29);
+  a20=(a20+a30);
+  a30=(2.*a04);
+  a20=(a20/a30);
+  a31=(-a20);
+  a31=(2.*a31);
+  a32=(2.*a03);
+  a30=(a20/a30);
+  a33=(2.*a03);
+  a33=(a30*a33);
+  a33=(2.*a33);
+  a22=(a22/a23);
+  a23=(a15/a16);
+  a34=(a22*a23);
+  a03=(a03/a04);
+  a35=(a21*a03);
+  a34=(a34+a35);
+  a34=(a24*a34);
+  a25=(a25/a26);
+  a26=(a02/a19);
+  a35=(a25*a26);
+  a34=(a34+a35);
+  a03=(a34-a03);
+  a03=(a00*a03);
+  a35=(a12*a03);
+  a11=(a12/a11);
+  a23=(a34-a23);
+  a23=(a00*a23);
+  a36=(a07*a23);
+  a03=(a09*a03);
+  a36=(a36+a03);
+  a34=(a34-a26);
+  a34=(a00*a34);
+  a26=(a10*a34);
+  a36=(a36+a26);
+  a36=(a11*a36);
+  a35=(a35-a36);
+  a35=(a09*a35);
+  a35=(a00*a35);
+  a26=(a08<=a14);
+  a14=(a14<=a08);
+  a08=(a14+a26);
+  a26=(a26/a08);
+  a03=(a18<=a01);
+  a01=(a01<=a18);
+  a18=(a03+a01);
+  a03=(a03/a18);
+  a23=(a12*a23);
+  a23=(a23-a36);
+  a23=(a07*a23);
+  a23=(a00*a23);
+  a37=(a35+a23);
+  a34=(a12*a34);
+  a34=(a34-a36);
+  a34=(a10*a34);
+  a34=(a00*a34);
+  a37=(a37+a34);
+  a36=(a03*a37);
+  a38=(a26*a36);
+  a35=(a35-a38);
+  a33=(a33-a35);
+  a35=(2.*a04);
+  a33=(a33/a35);
+  a38=(a32*a33);
+  a31=(a31+a38);
+  a29=(a22*a29);
+  a28=(a28+a29);
+  a29=(2.*a16);
+  a28=(a28/a29);
+  a38=(-a28);
+  a38=(2.*a38);
+  a39=(2.*a15);
+  a29=(a28/a29);
+  a15=(2.*a15);
+  a15=(a29*a15);
+  a15=(2.*a15);
+  a14=(a14/a08);
+  a36=(a14*a36);
+  a23=(a23-a36);
+  a15=(a15-a23);
+  a23=(2.*a16);
+  a15=(a15/a23);
+  a36=(a39*a15);
+  a38=(a38+a36);
+  a31=(a31+a38);
+  a38=(2.*a02);
+  a13=(a25*a13);
+  a27=(a27+a13);
+  a13=(2.*a19);
+  a27=(a27/a13);
+  a13=(a27/a13);
+  a02=(2.*a02);
+  a02=(a13*a02);
+  a02=(2.*a02);
+  a01=(a01/a18);
+  a37=(a01*a37);
+  a34=(a34-a37);
+  a02=(a02-a34);
+  a34=(2.*a19);
+  a02=(a02/a34);
+  a37=(a38*a02);
+  a18=(-a27);
+  a18=(2.*a18);
+  a37=(a37+a18);
+  a31=(a31+a37);
+  a31=casadi_sq(a31);
+  a37=(2.*a06);
+  a30=(a30*a37);
+  a30=(2.*a30);
+  a16=(a17/a16);
+  a22=(a22*a16);
+  a04=(a06/a04);
+  a21=(a21*a04);
+  a22=(a22+a21);
+  a24=(a24*a22);
+  a19=(a05/a19);
+  a25=(a25*a19);
+  a24=(a24+a25);
+  a04=(a24-a04);
+  a04=(a00*a04);
+  a25=(a12*a04);
+  a16=(a24-a16);
+  a16=(a00*a16);
+  a22=(a07*a16);
+  a04=(a09*a04);
+  a22=(a22+a04);
+  a24=(a24-a19);
+  a24=(a00*a24);
+  a19=(a10*a24);
+  a22=(a22+a19);
+  a11=(a11*a22);
+  a25=(a25-a11);
+  a09=(a09*a25);
+  a09=(a00*a09);
+  a16=(a12*a16);
+  a16=(a16-a11);
+  a07=(a07*a16);
+  a07=(a00*a07);
+  a16=(a09+a07);
+  a12=(a12*a24);
+  a12=(a12-a11);
+  a10=(a10*a12);
+  a00=(a00*a10);
+  a16=(a16+a00);
+  a03=(a03*a16);
+  a26=(a26*a03);
+  a09=(a09-a26);
+  a30=(a30-a09);
+  a30=(a30/a35);
+  a32=(a32*a30);
+  a35=(2.*a17);
+  a29=(a29*a35);
+  a29=(2.*a29);
+  a14=(a14*a03);
+  a07=(a07-a14);
+  a29=(a29-a07);
+  a29=(a29/a23);
+  a39=(a39*a29);
+  a32=(a32+a39);
+  a39=(2.*a05);
+  a13=(a13*a39);
+  a13=(2.*a13);
+  a01=(a01*a16);
+  a00=(a00-a01);
+  a13=(a13-a00);
+  a13=(a13/a34);
+  a38=(a38*a13);
+  a32=(a32+a38);
+  a32=casadi_sq(a32);
+  a31=(a31+a32);
+  a06=(2.*a06);
+  a33=(a06*a33);
+  a17=(2.*a17);
+  a15=(a17*a15);
+  a33=(a33+a15);
+  a05=(2.*a05);
+  a02=(a05*a02);
+  a33=(a33+a02);
+  a33=casadi_sq(a33);
+  a31=(a31+a33);
+  a20=(-a20);
+  a20=(2.*a20);
+  a06=(a06*a30);
+  a20=(a20+a06);
+  a28=(-a28);
+  a28=(2.*a28);
+  a17=(a17*a29);
+  a28=(a28+a17);
+  a20=(a20+a28);
+  a27=(-a27);
+  a27=(2.*a27);
+  a05=(a05*a13);
+  a27=(a27+a05);
+  a20=(a20+a27);
+  a20=casadi_sq(a20);
+  a31=(a31+a20);
+  a31=sqrt(a31);
+  if (res[0]!=0) res[0][0]=a31;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r3_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r3_curv_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r3_curv_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r3_curv_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r3_curv_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r3_curv_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r3_curv_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real paper_example_04_r3_curv_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r3_curv_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xbar";
+    case 1: return "t";
+    case 2: return "mask";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r3_curv_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "L";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r3_curv_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r3_curv_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r3_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r3_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;

@@ -59,6 +59,24 @@ int paper_example_04_r1_dyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_example_04_r1_dyn_SZ_RES 2
 #define paper_example_04_r1_dyn_SZ_IW 0
 #define paper_example_04_r1_dyn_SZ_W 0
+int paper_example_04_r1_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_example_04_r1_curv_checkout(void);
+void paper_example_04_r1_curv_release(int mem);
+void paper_example_04_r1_curv_incref(void);
+void paper_example_04_r1_curv_decref(void);
+casadi_int paper_example_04_r1_curv_n_in(void);
+casadi_int paper_example_04_r1_curv_n_out(void);
+casadi_real paper_example_04_r1_curv_default_in(casadi_int i);
+const char* paper_example_04_r1_curv_name_in(casadi_int i);
+const char* paper_example_04_r1_curv_name_out(casadi_int i);
+const casadi_int* paper_example_04_r1_curv_sparsity_in(casadi_int i);
+const casadi_int* paper_example_04_r1_curv_sparsity_out(casadi_int i);
+int paper_example_04_r1_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_example_04_r1_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_example_04_r1_curv_SZ_ARG 3
+#define paper_example_04_r1_curv_SZ_RES 1
+#define paper_example_04_r1_curv_SZ_IW 0
+#define paper_example_04_r1_curv_SZ_W 0
 int paper_example_04_r2_barrier(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_example_04_r2_barrier_checkout(void);
 void paper_example_04_r2_barrier_release(int mem);
@@ -95,6 +113,24 @@ int paper_example_04_r2_dyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_example_04_r2_dyn_SZ_RES 2
 #define paper_example_04_r2_dyn_SZ_IW 0
 #define paper_example_04_r2_dyn_SZ_W 0
+int paper_example_04_r2_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_example_04_r2_curv_checkout(void);
+void paper_example_04_r2_curv_release(int mem);
+void paper_example_04_r2_curv_incref(void);
+void paper_example_04_r2_curv_decref(void);
+casadi_int paper_example_04_r2_curv_n_in(void);
+casadi_int paper_example_04_r2_curv_n_out(void);
+casadi_real paper_example_04_r2_curv_default_in(casadi_int i);
+const char* paper_example_04_r2_curv_name_in(casadi_int i);
+const char* paper_example_04_r2_curv_name_out(casadi_int i);
+const casadi_int* paper_example_04_r2_curv_sparsity_in(casadi_int i);
+const casadi_int* paper_example_04_r2_curv_sparsity_out(casadi_int i);
+int paper_example_04_r2_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_example_04_r2_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_example_04_r2_curv_SZ_ARG 3
+#define paper_example_04_r2_curv_SZ_RES 1
+#define paper_example_04_r2_curv_SZ_IW 0
+#define paper_example_04_r2_curv_SZ_W 0
 int paper_example_04_r3_barrier(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int paper_example_04_r3_barrier_checkout(void);
 void paper_example_04_r3_barrier_release(int mem);
@@ -131,6 +167,24 @@ int paper_example_04_r3_dyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define paper_example_04_r3_dyn_SZ_RES 2
 #define paper_example_04_r3_dyn_SZ_IW 0
 #define paper_example_04_r3_dyn_SZ_W 0
+int paper_example_04_r3_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int paper_example_04_r3_curv_checkout(void);
+void paper_example_04_r3_curv_release(int mem);
+void paper_example_04_r3_curv_incref(void);
+void paper_example_04_r3_curv_decref(void);
+casadi_int paper_example_04_r3_curv_n_in(void);
+casadi_int paper_example_04_r3_curv_n_out(void);
+casadi_real paper_example_04_r3_curv_default_in(casadi_int i);
+const char* paper_example_04_r3_curv_name_in(casadi_int i);
+const char* paper_example_04_r3_curv_name_out(casadi_int i);
+const casadi_int* paper_example_04_r3_curv_sparsity_in(casadi_int i);
+const casadi_int* paper_example_04_r3_curv_sparsity_out(casadi_int i);
+int paper_example_04_r3_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int paper_example_04_r3_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define paper_example_04_r3_curv_SZ_ARG 3
+#define paper_example_04_r3_curv_SZ_RES 1
+#define paper_example_04_r3_curv_SZ_IW 0
+#define paper_example_04_r3_curv_SZ_W 0
 void paper_example_04_fns_casadi_version(int* major, int* minor, int* patch);
 int paper_example_04_fns_casadi_int_size(void);
 int paper_example_04_fns_casadi_real_size(void);

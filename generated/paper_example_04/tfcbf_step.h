@@ -1,15 +1,17 @@
 /*
  * tfcbf_step.h - the hand-written part of one agent's control step.
  *
- * A generated step function evaluates the CasADi barrier and dynamics functions and
- * hands their values to tfcbf_step_qp(), which forms the paper's QP constraint (CLF)
+ * A generated step function evaluates the CasADi barrier and dynamics functions, forms the
+ * task row a . u + eps >= c with tfcbf_step_row() (the paper's constraint (CLF)
  *
  *   dH/dx_k (f_k + g_k u) + dH/dt >= delta_k - rho_k(H) - eps,
  *   rho_k(r) = alpha sgn(r)|r|^(1+1/mu) + beta sgn(r)|r|^(1-1/mu)     (eq. (rho)),
  *
- * i.e. a . u + eps >= c with a = g_k^T dH/dx_k^T, c = delta - rho(H) - dH/dt - dH/dx_k f_k,
- * and solves it exactly (tfcbf_qp.h).  The same arithmetic, in the same order, is in
- * tfcbf_gen/controller.py; the two closed loops agree to rounding.
+ * a = g_k^T dH/dx_k^T, c = delta - rho(H) - dH/dt - dH/dx_k f_k), caps c for the sampled
+ * loop when cfg->sampled (tfcbf_step_directions(), tfcbf_step_cap(); the maths is in
+ * tfcbf_step.c) and solves the QP exactly with tfcbf_step_solve() (tfcbf_qp.h).  The same
+ * arithmetic, in the same order, is in tfcbf_gen/controller.py; the closed loops agree bit
+ * for bit.
  */
 #ifndef TFCBF_STEP_H
 #define TFCBF_STEP_H
@@ -35,9 +37,12 @@ typedef struct tfcbf_agent_config {
     const tfcbf_real *u_min;         /* m entries, -TFCBF_INF where unbounded */
     const tfcbf_real *u_max;         /* m entries, +TFCBF_INF where unbounded */
     const tfcbf_real *deactivation;  /* p entries: term j is active for t <= deactivation[j] */
+    int sampled;                     /* 1: sampled-data row (default), 0: the paper's (CLF) */
+    tfcbf_real dt;                   /* controller period of the sampled row, s */
+    tfcbf_real theta;                /* sampled_step: fraction of the one-period ascent */
 } tfcbf_agent_config;
 
-/* Work entries tfcbf_step_qp needs for m inputs. */
+/* Work entries of a step for m inputs: the row a (m) and the QP's work. */
 #define TFCBF_STEP_WORK_SIZE(m) (3 * (m))
 
 /* Step C: mask[j] = 1 if t <= deactivation[j], else 0.  Returns the number of active terms. */
@@ -47,11 +52,26 @@ int tfcbf_mask(int p, const tfcbf_real *deactivation, tfcbf_real t, tfcbf_real *
 tfcbf_real tfcbf_rho(tfcbf_real r, tfcbf_real alpha, tfcbf_real beta, tfcbf_real gamma1,
                      tfcbf_real gamma2);
 
-/* Form and solve the QP.  dH_dx: n entries; f: n; g: n x m, column-major (CasADi's layout);
- * work: TFCBF_STEP_WORK_SIZE(m).  Writes u (m) and eps; returns a tfcbf_status. */
-int tfcbf_step_qp(const tfcbf_agent_config *cfg, tfcbf_real H, const tfcbf_real *dH_dx,
-                  tfcbf_real dH_dt, const tfcbf_real *f, const tfcbf_real *g,
-                  tfcbf_real *work, tfcbf_real *u, tfcbf_real *eps);
+/* The continuous task row: a (m) and c.  dH_dx: n entries; f: n; g: n x m, column-major
+ * (CasADi's layout).  Returns TFCBF_OK, or TFCBF_ERR_NONFINITE (H or dH_dt not finite;
+ * a and c untouched). */
+int tfcbf_step_row(const tfcbf_agent_config *cfg, tfcbf_real H, const tfcbf_real *dH_dx,
+                   tfcbf_real dH_dt, const tfcbf_real *f, const tfcbf_real *g, tfcbf_real *a,
+                   tfcbf_real *c);
+
+/* w = sum_i a_i^2 / q_i (returned) and vv = |g d|^2 with d_i = a_i / q_i. */
+tfcbf_real tfcbf_step_directions(const tfcbf_agent_config *cfg, const tfcbf_real *a,
+                                 const tfcbf_real *g, tfcbf_real *vv);
+
+/* The sampled requirement min(c, theta w^2 / (dt L vv)) (c where L vv <= 0); L is the
+ * Frobenius norm of d2H/dx_k2 at the sample. */
+tfcbf_real tfcbf_step_cap(tfcbf_real c, tfcbf_real w, tfcbf_real vv, tfcbf_real L,
+                          tfcbf_real dt, tfcbf_real theta);
+
+/* Solve the QP on the row (a, c) exactly.  work: TFCBF_QP_WORK_SIZE(m) entries.  Writes u
+ * (m) and eps; returns a tfcbf_status (tfcbf_qp.h). */
+int tfcbf_step_solve(const tfcbf_agent_config *cfg, const tfcbf_real *a, tfcbf_real c,
+                     tfcbf_real *work, tfcbf_real *u, tfcbf_real *eps);
 
 #ifdef __cplusplus
 }

@@ -1,0 +1,168 @@
+"""The sampled-data task row, the chatter metric and the sampled-loop guarantee.
+
+* the chatter metric against hand-made input sequences (closed forms);
+* the cap of the sampled row against the closed form on a cone (single integrator parked
+  on a ``norm`` disc: ``L = 1/|e|``, so ``c_s = theta |e| / dt``);
+* on the specs in specs/ and tests/specs/ at dt = 0.01 and 0.005: no agent alternates in
+  more than 1 % of the periods or longer than 10, the tasks satisfied by the paper's
+  constraint stay satisfied, and H is above the level `bounds` states for the sampled loop
+  after its time T, at every sample;
+* plausible bugs (the cap dropped, the cap's curvature with the wrong sign) make the
+  chatter check fail.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tfcbf_gen import api, controller, sim
+from tfcbf_gen.barrier import build
+from tfcbf_gen.chatter import LIMIT_FRACTION, LIMIT_RUN, chatter, team_chatter
+from tfcbf_gen.robustness import robustness
+from tfcbf_gen.sampled import sampled_guarantee
+from tfcbf_gen.spec import load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+SPECS = sorted((ROOT / "specs").glob("*.toml")) + sorted((ROOT / "tests" / "specs").glob("*.toml"))
+
+
+def test_chatter_counts_reversals_above_the_threshold():
+    t = np.arange(101) * 0.1
+    u = np.zeros((101, 1))
+    u[50:61, 0] = [(-1) ** k for k in range(11)]  # 11 samples flipping: 10 reversals inside
+    c = chatter(u, t)
+    assert c.periods == 100 - 10 - 1 + 1 - 1  # samples with t > 1.0, the last excluded
+    # reversals at samples 50..60: the change into and out of each is large and opposite
+    assert c.longest_run == 11
+    assert c.fraction == pytest.approx(11 / c.periods)
+    assert c.max_jump == 2.0
+
+
+def test_chatter_ignores_small_and_monotone_changes_and_the_first_tenth():
+    t = np.arange(201) * 0.05
+    ramp = np.linspace(0, 5, 201)[:, None]
+    assert chatter(ramp, t).fraction == 0.0
+    tiny = (1e-4 * (-1.0) ** np.arange(201))[:, None]  # below 1e-3 max(1, |u|)
+    assert chatter(tiny, t).fraction == 0.0
+    early = np.zeros((201, 1))
+    early[2:15, 0] = (-1.0) ** np.arange(13)  # only in the first 10 % of the horizon
+    assert chatter(early, t).fraction == 0.0
+    flip = ((-1.0) ** np.arange(201))[:, None] * 3.0
+    c = chatter(flip, t)
+    assert c.fraction == 1.0 and c.longest_run == c.periods
+
+
+def test_sampled_cap_on_a_cone_is_theta_distance_over_dt():
+    spec = load_spec(ROOT / "tests" / "specs" / "parked.toml")
+    ab = build(spec).agents[0]
+    ctrl = controller.Controller(ab, 1.0)
+    goal = np.array([2.0, 1.0])
+    for eps in (0.3, 0.05, 0.004):
+        x = goal + eps * np.array([0.6, -0.8])
+        row = ctrl.task_row(x, 20.0, ab.mask(20.0))
+        assert row.c_continuous > 0  # the paper's row asks for ascent at the top
+        # h = 0.5 - sqrt(|e|^2 + sg): |grad| = eps/s, Hessian eigenvalues 1/s and sg/s^3,
+        # s = sqrt(eps^2 + sg); w = |v|^2 = eps^2/s^2, so c_s = theta (eps^2/s^2) / (dt L)
+        sg = spec.agents[0].barrier.smoothing
+        s = math.sqrt(eps * eps + sg)
+        L = math.sqrt(1 / s ** 2 + sg ** 2 / s ** 6)
+        expected = ctrl.theta * (eps * eps / (s * s)) / (spec.dt * L)  # ~ theta eps / dt
+        assert expected == pytest.approx(ctrl.theta * eps / spec.dt, rel=1e-4)
+        assert row.c == pytest.approx(min(row.c_continuous, expected), rel=1e-9)
+    far = goal + 2.0 * np.array([1.0, 0.0])
+    row = ctrl.task_row(far, 20.0, ab.mask(20.0))
+    assert row.c == row.c_continuous  # far from the top the row is the paper's
+
+
+def _runs():
+    for path in SPECS:
+        for dt in (0.01, 0.005):
+            yield pytest.param(path, dt, id=f"{path.stem}-{dt:g}")
+
+
+def _continuous(spec):
+    agents = tuple(dataclasses.replace(a, tuning=dataclasses.replace(
+        a.tuning, constraint="continuous")) for a in spec.agents)
+    return dataclasses.replace(spec, agents=agents)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path,dt", list(_runs()))
+def test_sampled_loop_does_not_chatter_and_keeps_its_guarantee(path, dt):
+    spec = dataclasses.replace(load_spec(path), dt=dt)
+    design = build(spec)
+    delta = {k: v.value for k, v in api.deltas(design).items()}
+    traj = sim.simulate(design, delta)
+    for name, c in team_chatter(traj).items():
+        assert c.fraction <= LIMIT_FRACTION and c.longest_run <= LIMIT_RUN, (
+            f"{name}: {100 * c.fraction:.2f} % alternating, run {c.longest_run}")
+    before = robustness(spec, sim.simulate(build(_continuous(spec)), delta))
+    after = robustness(spec, traj)
+    for name, r in before.items():
+        if r.satisfied:
+            assert after[name].satisfied, f"{name}: satisfied with (CLF), not with the sampled row"
+    for ab in design.agents:
+        name = ab.agent.name
+        g = sampled_guarantee(ab, delta[name], traj.t, traj.H[name], dt)
+        if not g["guaranteed"]:
+            assert g["dt_max"] is not None and g["dt_max"] < dt
+            continue
+        H = traj.H[name][traj.t >= g["T"]]
+        H = H[np.isfinite(H)]
+        assert np.all(H >= -g["level"]), (
+            f"{name}: H = {H.min():.4g} < -{g['level']:.4g} after T = {g['T']:.4g}")
+
+
+@pytest.mark.parametrize("bug", ["dropped", "sign"])
+def test_a_broken_cap_makes_the_parked_integrators_chatter(monkeypatch, bug):
+    """The check above can fail: without the cap, or with the curvature's sign flipped (so
+    the cap never binds), the parked integrators alternate at their goals."""
+    if bug == "dropped":
+        monkeypatch.setattr(controller, "sampled_cap", lambda c, w, vv, L, dt, th: c)
+    else:
+        real = controller.sampled_cap
+        monkeypatch.setattr(controller, "sampled_cap",
+                            lambda c, w, vv, L, dt, th: real(c, w, vv, -L, dt, th))
+    spec = load_spec(ROOT / "tests" / "specs" / "parked.toml")
+    design = build(spec)
+    traj = sim.simulate(design, {"a": 1.0, "b": 1.0})
+    worst = max(c.fraction for c in team_chatter(traj).values())
+    assert worst > LIMIT_FRACTION
+
+
+def test_sampled_guarantee_fails_for_a_large_period():
+    """Condition 'staying' fails once dt rho dips below the level: not guaranteed, with the
+    largest dt for which it is."""
+    spec = load_spec(ROOT / "tests" / "specs" / "parked.toml")
+    ab = build(spec).agents[0]
+    t = np.arange(11) * 1.0
+    H = np.linspace(-0.2, 0.2, 11)
+    g = sampled_guarantee(ab, 1.0, t, H, 1.0)
+    assert not g["guaranteed"] and 0 < g["dt_max"] < 1.0
+    g2 = sampled_guarantee(ab, 1.0, t, H, g["dt_max"] * 0.99)
+    assert g2["guaranteed"]
+
+
+def test_continuous_option_builds_the_papers_row():
+    spec = _continuous(load_spec(ROOT / "tests" / "specs" / "parked.toml"))
+    ab = build(spec).agents[0]
+    ctrl = controller.Controller(ab, 1.0)
+    x = np.array([2.001, 1.0])
+    row = ctrl.task_row(x, 20.0, ab.mask(20.0))
+    assert row.c == row.c_continuous and not ctrl.sampled
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", sorted((ROOT / "tests" / "specs").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_python_and_c_closed_loops_are_bit_identical(path, monkeypatch, tmp_path):
+    import cbuild
+    monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
+    from tfcbf_gen import reports
+    data = reports.compare_data(path)
+    assert data["max_abs_state_error"] == 0.0 and data["max_abs_input_error"] == 0.0
