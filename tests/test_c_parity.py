@@ -91,8 +91,9 @@ def test_paper_example_exact_qp_parity():
 def test_paper_example_osqp_parity():
     """Python (OSQP) vs C harness over the full 90 s: max |x_py - x_c| <= 1e-5.
 
-    At dt = 0.01 this failed (1.66e-2): from t ~ 71.7 s agent r1's sampled loop oscillated
-    with period 2 and amplified last-bit differences; the spec now samples at 0.005 s."""
+    With the paper's constraint at dt = 0.01 this failed (1.66e-2): from t ~ 71.7 s agent
+    r1's sampled loop oscillated with period 2 and amplified last-bit differences; with the
+    sampled row (the default) it does not oscillate and the spec samples at 0.01 s again."""
     data = reports.compare_data(PAPER, "osqp")
     _check_contract(data, "osqp", PAPER_SAMPLES)
     assert data["max_abs_state_error"] <= 1e-5, data

@@ -75,7 +75,7 @@ def test_check_paper_spec_header(paper_check):
     lines = paper_check.stdout.splitlines()
     assert lines[0] == ("spec paper_example: Section IV of the paper: three omnidirectional "
                         "robots, alpha = beta = 1")
-    assert lines[1] == "time: horizon 90 s, dt 0.005 s (18000 periods), integrator rk4"
+    assert lines[1] == "time: horizon 90 s, dt 0.01 s (9000 periods), integrator rk4"
     assert lines[2] == "coupling: repulsion"
 
 

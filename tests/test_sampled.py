@@ -166,3 +166,22 @@ def test_python_and_c_closed_loops_are_bit_identical(path, monkeypatch, tmp_path
     from tfcbf_gen import reports
     data = reports.compare_data(path)
     assert data["max_abs_state_error"] == 0.0 and data["max_abs_input_error"] == 0.0
+
+
+def test_the_guarantee_check_fails_when_a3_is_replaced_by_delta():
+    """On the conflict spec the slack lets agent a's H fall far below the continuous-time
+    level; the sampled statement accounts for it through a3, and the check of the test above
+    fails when a3 is dropped (delta used instead)."""
+    from tfcbf_gen import fixedtime
+    spec = load_spec(ROOT / "tests" / "specs" / "conflict.toml")
+    design = build(spec)
+    delta = {k: v.value for k, v in api.deltas(design).items()}
+    traj = sim.simulate(design, delta)
+    ab = design.agents[0]
+    g = sampled_guarantee(ab, delta["a"], traj.t, traj.H["a"], spec.dt)
+    after = traj.H["a"][traj.t >= g["T"]]
+    assert g["guaranteed"] and np.all(after >= -g["level"])
+    t = ab.agent.tuning
+    wrong = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, delta["a"])
+    assert g["a3"] > delta["a"]
+    assert np.any(traj.H["a"][traj.t >= wrong.T] < -wrong.target)

@@ -106,7 +106,7 @@ def test_base_spec_is_valid():
 def test_shipped_specs_load(file, alpha):
     spec = load_spec(SPECS / file)
     assert spec.name == file.removesuffix(".toml")
-    assert (spec.horizon, spec.dt, spec.steps, spec.integrator) == (90.0, 0.005, 18000, "rk4")
+    assert (spec.horizon, spec.dt, spec.steps, spec.integrator) == (90.0, 0.01, 9000, "rk4")
     assert [a.name for a in spec.agents] == ["r1", "r2", "r3"]
     assert dict(spec.constants)["g1"] == (0.8, 0.0)
     assert sorted(dict(spec.constants)) == ["g1", "g2", "g3", "g4", "g5"]

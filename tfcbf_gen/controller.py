@@ -150,7 +150,7 @@ class Controller:
             lf += dk[r] * f[r]
         c = self.delta - rho(H, self.alpha, self.beta, self.g1, self.g2) - dHdt - lf
         cs = c
-        if self.sampled and math.isfinite(c):
+        if self.sampled and c > 0.0 and math.isfinite(c):  # c <= 0 is never capped
             w = 0.0
             for i in range(self.m):
                 w += a[i] * a[i] / self.q[i]

@@ -89,8 +89,9 @@ int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (i != TFCBF_OK) {
         return i;
     }
-    if (paper_example_r1_config.sampled && TFCBF_ISFINITE(c)) {
-        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c) */
+    if (paper_example_r1_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
+         * is positive, so a c <= 0 is never capped and needs no curvature */
         wsum = tfcbf_step_directions(&paper_example_r1_config, work, g, &vv);
         arg[0] = xbar;
         res[0] = &L;
@@ -184,8 +185,9 @@ int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (i != TFCBF_OK) {
         return i;
     }
-    if (paper_example_r2_config.sampled && TFCBF_ISFINITE(c)) {
-        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c) */
+    if (paper_example_r2_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
+         * is positive, so a c <= 0 is never capped and needs no curvature */
         wsum = tfcbf_step_directions(&paper_example_r2_config, work, g, &vv);
         arg[0] = xbar;
         res[0] = &L;
@@ -279,8 +281,9 @@ int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (i != TFCBF_OK) {
         return i;
     }
-    if (paper_example_r3_config.sampled && TFCBF_ISFINITE(c)) {
-        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c) */
+    if (paper_example_r3_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
+         * is positive, so a c <= 0 is never capped and needs no curvature */
         wsum = tfcbf_step_directions(&paper_example_r3_config, work, g, &vv);
         arg[0] = xbar;
         res[0] = &L;
