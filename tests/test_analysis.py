@@ -8,6 +8,7 @@ of Lemma 1 / Proposition 1, and trajectory gradients re-evaluated from the simul
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from decimal import ROUND_CEILING, Decimal
@@ -24,6 +25,7 @@ from tfcbf_gen.analysis import (
     rho_condition, round_up,
 )
 from tfcbf_gen.barrier import build
+from tfcbf_gen.chatter import team_chatter
 from tfcbf_gen.sim import simulate
 from tfcbf_gen.spec import load_spec, parse_spec
 
@@ -377,8 +379,9 @@ def test_bounds_go_through_the_controller_rho():
 
 def test_rho_condition_with_delta_predicts_the_oscillating_agents():
     """With alpha = beta = 0.4 the QP constraint cannot hold at the top of r1's and r2's
-    barriers without slack (rho(H_max) < delta); those two agents' sampled loops oscillate,
-    r3's does not.  With alpha = beta = 1 every agent passes."""
+    barriers without slack (rho(H_max) < delta); with the paper's constraint those two
+    agents' sampled loops oscillate, r3's does not; the sampled row (the default) removes
+    the oscillation.  With alpha = beta = 1 every agent passes."""
     for path, expected in ((PAPER, {"r1": True, "r2": True, "r3": True}),
                            (PAPER_04, {"r1": False, "r2": False, "r3": True})):
         d = build(load_spec(path))
@@ -391,8 +394,14 @@ def test_rho_condition_with_delta_predicts_the_oscillating_agents():
             assert strict.margin == pytest.approx(plain.margin - deltas[ab.agent.name].value)
             assert strict.passed is expected[ab.agent.name], (path.name, ab.agent.name, strict)
         if path is PAPER_04:
-            traj = simulate(d, {k: v.value for k, v in deltas.items()})
+            spec = load_spec(path)
+            ct = dataclasses.replace(spec, agents=tuple(dataclasses.replace(
+                a, tuning=dataclasses.replace(a.tuning, constraint="continuous"))
+                for a in spec.agents))
+            traj = simulate(build(ct), {k: v.value for k, v in deltas.items()})
             late = traj.t > 30
             jumps = {n: float(np.max(np.abs(np.diff(traj.u[n][late], axis=0))))
                      for n in traj.u}
             assert jumps["r1"] > 50 and jumps["r2"] > 10 and jumps["r3"] < 1, jumps
+            sampled = team_chatter(simulate(d, {k: v.value for k, v in deltas.items()}))
+            assert all(c.fraction <= 0.01 for c in sampled.values()), sampled

@@ -6,7 +6,11 @@
  * of the agent's neighbourhood V_k (order: r1: r1, r2, r3; r2: r1, r2, r3; r3: r1, r2, r3) and the time t; it returns a
  * tfcbf_status (0 = OK, 1 = no task term active, < 0 = error) and writes the input u,
  * the slack eps and the barrier value H.  No allocation, no I/O, no global mutable state;
- * every symbol carries the prefix paper_example_04_.
+ * every symbol carries the prefix paper_example_04_.  The step keeps no state between calls.
+ *
+ * Agents with constraint = "sampled" (the default; .sampled = 1 in their config) form the
+ * sampled-data task row for the period PAPER_EXAMPLE_04_DT (tfcbf_step.c): call their step every
+ * PAPER_EXAMPLE_04_DT seconds and hold u in between.  At another rate, regenerate with that dt.
  */
 #ifndef PAPER_EXAMPLE_04_H
 #define PAPER_EXAMPLE_04_H
