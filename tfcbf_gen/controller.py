@@ -11,34 +11,36 @@ and ``u_k, eps_k`` solve ``min 1/2 sum q_i u_i^2 + 1/2 p eps^2`` subject to
 ``a u + eps >= c``, ``eps >= 0`` and the input box (:mod:`tfcbf_gen.qp`).
 
 Sampled-data row (the default, ``constraint = "sampled"``).  The loop is sampled with period
-``dt`` and the input is held (zero-order hold).  Over one period the held input ``u`` moves
-the own state by about ``dt (f + g u)``; the one-step condition on the ZOH flow,
+``dt`` and the input is held (zero-order hold).  The one-step condition on the ZOH flow,
 
     H(x_{i+1}, t_{i+1}) - H(x_i, t_i) >= dt (delta - rho(H(x_i, t_i)))             (D)
 
-(the discrete counterpart of (CLF), its first-order Taylor expansion), is expanded to
-second order in the step along the direction ``d = Q^{-1} a^T`` in which the QP moves the
-input (``Q = diag(q)``; without active bounds the QP's answer is ``u = lam d``).  With
-``w = a d = sum_i a_i^2 / q_i`` and the curvature ``kappa = -(g d)^T (d^2H/dx_k^2) (g d)``
-(``>= 0``: H is concave in the states),
+is the discrete counterpart of (CLF); to first order in the step it *is* (CLF).  What the
+first order misses is the step crossing the top of the barrier: the row then asks for an
+ascent that does not exist (the paper's remark after Theorem 1 fails with delta at the top,
+``rho(H_max) + dH/dt < delta``), the held input carries the state past the maximiser, and
+the next sample sees the gradient reversed -- an input that alternates every period.
 
-    H(x + dt g lam d) - H(x) ~ dt lam w - (dt^2 / 2) kappa lam^2 + (first order in f, t).
+Without active bounds the QP's answer is ``u = lam d`` along ``d = Q^{-1} a^T`` (``Q =
+diag(q)``), which moves the own state along ``v = g d`` with ``w = a d = sum_i a_i^2/q_i``.
+If ``dH/dx_k`` is ``L``-Lipschitz along the step, the directional derivative after moving
+``s = dt lam`` is at least ``w - L |v|^2 s``: the step still ascends, and (D) linearised in
+``u`` is a valid model, while ``lam <= w / (dt L |v|^2)``.  The row ``a u >= c`` asks for
+``lam = c / w``.  The sampled row keeps ``a`` and caps the requirement at the fraction
+``theta`` (``sampled_step``) of that range:
 
-The row ``a u >= c`` asks for ``lam = c / w``; the quadratic model has its largest ascent at
-``lam* = w / (dt kappa)``: beyond it a period overshoots the top of the barrier and the
-next sample sees the gradient reversed -- the alternation of an oscillating sampled loop
-(mechanism 1: more ascent asked than exists near the top; mechanism 2: the gradient turns
-within one period).  The sampled row therefore keeps ``a`` and caps the requirement at the
-fraction ``theta`` (``sampled_step``) of the ascent one period can give:
+    c_s = min(c, theta w^2 / (dt L |v|^2))        (L |v|^2 > 0; c_s = c otherwise)    (S)
 
-    c_s = min(c, theta w^2 / (dt kappa))        (kappa > 0; c_s = c otherwise)
-
-This is (D) linearised in ``u`` with the step restricted to the region where the quadratic
-model still ascends, so the QP keeps one linear row and stays exact.  Where the cap is not
-active (``c <= theta w^2 / (dt kappa)``, far from the top) the row is the paper's (CLF)
-unchanged; where it is, the demanded ascent is the largest that one period can deliver, and
-``theta = 1/2`` gives 3/4 of the model's maximum increase of H.  What this implies for the
-sampled loop is stated by :func:`tfcbf_gen.sampled.sampled_guarantee`.
+with ``L = |d^2 H / dx_k^2|_F`` evaluated at the sample (the Frobenius norm bounds the
+spectral norm; it is the local value, standing in for the Lipschitz constant over the step).
+All directions count, not only ``v``: at the centre of a ``norm`` disc (a cone) the
+curvature along the radius is 0 while the tangential curvature is ``1/|e|``, so (S) gives
+``c_s = theta |e| / dt`` and the state approaches the centre geometrically instead of jumping
+over it (a cap with the curvature along ``v`` only does not help there; README, Sampling).
+Far from the top (``c <= theta w^2 / (dt L |v|^2)``) the row is the paper's (CLF)
+unchanged; ``c <= 0`` is never capped, so the curvature is only evaluated where ``c > 0``.
+The QP keeps one linear row and stays exact.  What this implies for the sampled loop is
+stated by :func:`tfcbf_gen.sampled.sampled_guarantee`.
 
 The arithmetic here is written with Python floats in the order of the C step function
 (``runtime/tfcbf_step.c``) so that the Python and C closed loops agree bit for bit.
@@ -72,8 +74,8 @@ def rho(r: float, alpha: float, beta: float, g1: float, g2: float) -> float:
 
 
 def sampled_cap(c: float, w: float, vv: float, L: float, dt: float, theta: float) -> float:
-    """``c_s = min(c, theta w^2 / (dt kappa))`` with ``kappa = L |v|^2`` (module docstring);
-    ``c`` itself where ``kappa <= 0``.  Same operations as ``tfcbf_step_cap`` in C."""
+    """(S): ``c_s = min(c, theta w^2 / (dt kappa))`` with ``kappa = L |v|^2`` (``vv = |v|^2``);
+    ``c`` itself where ``kappa <= 0`` (or NaN).  Same operations as ``tfcbf_step_cap`` in C."""
     kappa = L * vv
     if kappa > 0.0:
         cap = theta * w * w / (dt * kappa)
