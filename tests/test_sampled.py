@@ -185,3 +185,49 @@ def test_the_guarantee_check_fails_when_a3_is_replaced_by_delta():
     wrong = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, delta["a"])
     assert g["a3"] > delta["a"]
     assert np.any(traj.H["a"][traj.t >= wrong.T] < -wrong.target)
+
+
+@pytest.mark.parametrize("line,where,what", [
+    ('constraint = "discrete"', "defaults.constraint", "discrete"),
+    ("sampled_step = 0.0", "defaults.sampled_step", "(0, 1]"),
+    ("sampled_step = 1.5", "defaults.sampled_step", "(0, 1]"),
+])
+def test_bad_constraint_options_are_located_errors(line, where, what):
+    from tfcbf_gen.errors import SpecError
+    from tfcbf_gen.spec import parse_spec
+    text = (ROOT / "tests" / "specs" / "parked.toml").read_text()
+    text = text.replace("[analysis]", f"[defaults]\n{line}\n\n[analysis]", 1)
+    with pytest.raises(SpecError) as exc:
+        parse_spec(text, "bad.toml")
+    assert where in str(exc.value.render("bad.toml")) and what in str(exc.value.render("bad.toml"))
+
+
+def test_simulate_prints_the_chatter_summary_as_json(tmp_path, capsys, monkeypatch):
+    import json
+    from tfcbf_gen import cli
+    monkeypatch.setenv("TFCBF_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "run.csv"
+    assert cli.main(["simulate", str(ROOT / "tests" / "specs" / "parked.toml"), "-o", str(out),
+                     "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["trajectory"] == str(out)
+    assert set(data["agents"]) == {"a", "b"}
+    for entry in data["agents"].values():
+        assert set(entry) == {"alternating_fraction", "longest_run", "periods", "max_jump"}
+        assert entry["alternating_fraction"] <= LIMIT_FRACTION
+
+
+def test_check_and_bounds_warn_for_the_continuous_row(tmp_path, capsys, monkeypatch):
+    from tfcbf_gen import cli, reports
+    monkeypatch.setenv("TFCBF_CACHE", str(tmp_path / "cache"))
+    text = (ROOT / "tests" / "specs" / "parked.toml").read_text()
+    path = tmp_path / "parked_ct.toml"
+    path.write_text(text.replace("[analysis]", '[defaults]\nconstraint = "continuous"\n\n'
+                                               "[analysis]", 1))
+    assert cli.main(["check", str(path)]) == 0
+    assert "constraint continuous" in capsys.readouterr().out
+    data = reports.bounds_data(path)
+    for name, e in data["agents"].items():
+        assert e["constraint"] == "continuous"
+        assert e["sampled_loop"]["chatter"]["alternating_fraction"] > LIMIT_FRACTION
+        assert any("alternates" in w for w in e["warnings"]), e["warnings"]
