@@ -10,10 +10,11 @@
  * one-step condition  H(x_{i+1}, t_{i+1}) - H(x_i, t_i) >= dt (delta - rho(H))  (the
  * discrete counterpart of (CLF)) is linearised in u; the row keeps a and caps c where one
  * period cannot deliver the ascent the row asks for.  The QP moves u along d = Q^{-1} a^T
- * (d_i = a_i / q_i), i.e. the own state along v = g_k d, with w = a . d.  While the gradient
- * is L-Lipschitz (L = |d2H/dx_k2|_F at the sample), dH/dx_k v >= w - L |v|^2 s after a step
- * s lam along d, so the ascent persists for lam <= w / (dt L |v|^2); the row asks lam = c / w.
- * Hence
+ * (d_i = a_i / q_i), i.e. the own state along v = g_k d, with w = a . d.  If the gradient
+ * is L-Lipschitz along the step, dH/dx_k v >= w - L |v|^2 s after moving s = dt lam along
+ * v, so the ascent persists for lam <= w / (dt L |v|^2); the row asks lam = c / w.  L is the
+ * Frobenius norm of d2H/dx_k2 at the sample (the local value; all directions count: at the
+ * centre of a norm disc the curvature is tangential, 1/|e|).  Hence
  *   c_s = min(c, theta w^2 / (dt L |v|^2))     (L |v|^2 > 0; c_s = c otherwise),
  * theta = cfg->theta in (0, 1].  Far from the top of the barrier the cap is inactive and the
  * row is (CLF); near it the demanded ascent shrinks with the distance to the top instead of
