@@ -2,7 +2,8 @@
 "Sampling").
 
     python3 experiments/sampled_designs.py            # a few minutes
-    python3 experiments/sampled_designs.py --quick    # the small specs only
+    python3 experiments/sampled_designs.py --quick    # the test specs only
+    python3 experiments/sampled_designs.py formation  # the specs whose name contains this
 
 Designs (tfcbf_gen.controller has the maths of the first two):
 
@@ -44,8 +45,8 @@ from tfcbf_gen.robustness import robustness  # noqa: E402
 from tfcbf_gen.spec import load_spec  # noqa: E402
 
 SPECS = [ROOT / "specs" / "paper_example.toml", ROOT / "specs" / "paper_example_04.toml",
-         ROOT / "tests" / "specs" / "parked.toml", ROOT / "tests" / "specs" / "chain.toml",
-         ROOT / "tests" / "specs" / "conflict.toml"]
+         ROOT / "tests" / "specs" / "parked.toml", ROOT / "tests" / "specs" / "formation.toml",
+         ROOT / "tests" / "specs" / "chain.toml", ROOT / "tests" / "specs" / "conflict.toml"]
 RATES = (0.01, 0.005)
 REG = 10.0
 
@@ -137,7 +138,10 @@ def row(path, dt, design_name, delta):
 
 
 def main(argv):
+    words = [a for a in argv if not a.startswith("--")]
     specs = SPECS[2:] if "--quick" in argv else SPECS
+    if words:
+        specs = [p for p in specs if any(w in p.stem for w in words)]
     print("| spec | dt | design | alternating periods (worst agent) | longest run | max |du| | "
           "min robustness (agents satisfied) | min H after T | max slack |")
     print("|---|---|---|---|---|---|---|---|---|")
