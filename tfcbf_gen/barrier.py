@@ -37,7 +37,8 @@ so one CasADi function serves every mode; removing a term can only raise ``H``.
 
 The generated function of agent ``k`` is ``(xbar_k, t, mask) -> (H, dH/dx_k, dH/dxbar_k,
 dH/dt)``, where ``dH/dt`` is the partial derivative (``-sum_j w_j gamma_j'(t)``, ``w`` the
-softmax weights).
+softmax weights).  A second function ``(xbar_k, t, mask) -> |d^2H/dx_k^2|_F`` (the
+Frobenius norm of the own-state Hessian) serves the sampled-data row of the controller.
 """
 
 from __future__ import annotations
@@ -109,8 +110,9 @@ class AgentBarrier:
     function: ca.Function  # (xbar, t, mask) -> (H, dHdx_k, dHdxbar, dHdt)
     h_function: ca.Function  # xbar -> (h_1 .. h_p)
     warnings: tuple[str, ...]
-    # (xbar, t, mask) -> |d2H/dx_k2|_F, the local Lipschitz constant of dH/dx_k (the
-    # sampled-data constraint of :mod:`tfcbf_gen.controller` needs it)
+    # (xbar, t, mask) -> |d2H/dx_k2|_F, the local curvature of H in the own states, which
+    # the sampled-data row of :mod:`tfcbf_gen.controller` takes for the Lipschitz constant
+    # of dH/dx_k over one period
     curvature: ca.Function | None = None
     dt: float = math.nan  # the spec's controller period
 
