@@ -150,7 +150,7 @@ def test_infeasible_hard_row_gives_defined_least_violation_input():
     spec = parse_spec(text)
     design = api.build(spec)
     ab = design.agents[0]
-    ctrl = Controller(ab, 0.0, "tiny", build_rows(spec, ab))
+    ctrl = Controller(ab, 0.0, "tiny", safety=build_rows(spec, ab))
     x = np.concatenate([np.asarray(a.x0) for a in spec.agents])
     r = ctrl.step(x, 0.0)
     assert r.status == STATUS_INFEASIBLE

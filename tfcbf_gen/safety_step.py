@@ -26,9 +26,10 @@ class SafetyStep:
                              "exact QP (drop --qp osqp)")
         self.last_h: list[float] = []
 
-    def solve(self, ctrl, xbar, t, f, g, a, c):
+    def solve(self, ctrl, xbar, t, a, c):
         """(u, eps, status) for the task row (a, c) plus the hard rows at (xbar, t)."""
-        A, cs, h = self.evaluate(xbar, t, f, g)
+        f_, g_ = ctrl._dynamics(xbar[ctrl.barrier.own])
+        A, cs, h = self.evaluate(xbar, t, f_.tolist(), g_.tolist())
         self.last_h = h
         m = self.m
         sol = ctrl.qp.solve(a, c, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub)

@@ -7,8 +7,8 @@
  *     A_r = dh_r/dx_k g_k,   c_r = -gain_r h_r - dh_r/dt - dh_r/dx_k f_k,   A_r . u >= c_r
  *
  * (the CBF condition dh/dt >= -kappa h; gain_r = kappa/2 for a pair: reciprocal sharing,
- * kappa for an obstacle). The task row (a, c) is the one of tfcbf_step.h (constraint
- * (CLF)) and keeps its slack; the hard rows have none.
+ * kappa for an obstacle). The task row (a, c) is formed by tfcbf_step.h (tfcbf_step_row
+ * and the sampled cap), in one place, and keeps its slack; the hard rows have none.
  *
  * Dispatch: the one-row exact QP of the task row alone (tfcbf_qp_solve, the fast path);
  * if its input satisfies every hard row it is the optimum of the whole QP. Otherwise the
@@ -41,15 +41,18 @@ typedef struct tfcbf_safety_config {
 #define TFCBF_SAFETY_IWORK_SIZE(m, r) TFCBF_QPN_IWORK_SIZE(m, r)
 
 /*
- * Form the rows and solve. active: 0 when no task term is active (then H, dH_dx, dH_dt
- * are not read and the task row is a = 0, c = 0). h: r; dh_dx: r x n, column-major
- * (CasADi's layout); dh_dt: r; f: n; g: n x m, column-major. Writes u (m) and eps.
+ * Form the hard rows beside the task row (a, c) (tfcbf_step_row, and the sampled cap when
+ * the agent uses it: the row the QP would otherwise get) and solve. active: 0 when no task
+ * term is active (a = 0, c = 0; then TFCBF_INACTIVE instead of TFCBF_OK). h: r entries;
+ * dh_dx: r x n, column-major (CasADi's layout); dh_dt: r; f: n; g: n x m, column-major.
+ * work: TFCBF_SAFETY_WORK_SIZE(m, r), iwork: TFCBF_SAFETY_IWORK_SIZE(m, r). Writes u (m)
+ * and eps.
  */
-int tfcbf_safety_step_qp(const tfcbf_agent_config *cfg, const tfcbf_safety_config *scfg,
-                         int active, tfcbf_real H, const tfcbf_real *dH_dx, tfcbf_real dH_dt,
-                         const tfcbf_real *f, const tfcbf_real *g, const tfcbf_real *h,
-                         const tfcbf_real *dh_dx, const tfcbf_real *dh_dt, tfcbf_real *work,
-                         int *iwork, tfcbf_real *u, tfcbf_real *eps);
+int tfcbf_safety_solve(const tfcbf_agent_config *cfg, const tfcbf_safety_config *scfg,
+                       int active, const tfcbf_real *a, tfcbf_real c, const tfcbf_real *f,
+                       const tfcbf_real *g, const tfcbf_real *h, const tfcbf_real *dh_dx,
+                       const tfcbf_real *dh_dt, tfcbf_real *work, int *iwork, tfcbf_real *u,
+                       tfcbf_real *eps);
 
 #ifdef __cplusplus
 }
