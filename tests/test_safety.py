@@ -145,7 +145,7 @@ def test_infeasible_hard_row_gives_defined_least_violation_input():
     cannot hold, the step says so (status 2) and brakes as hard as the box allows."""
     from tfcbf_gen.controller import Controller
     from tfcbf_gen.qpn import STATUS_INFEASIBLE
-    text = _with("x0 = [-2.0, -1.9]\nu_max = 1.0", "x0 = [-0.45, -0.45]\nu_min = [0.5, 0.5]\n"
+    text = _with("x0 = [-2.0, -1.9]\nu_max = 2.0", "x0 = [-0.45, -0.45]\nu_min = [0.5, 0.5]\n"
                  "u_max = [1.0, 1.0]")
     spec = parse_spec(text)
     design = api.build(spec)
