@@ -555,7 +555,8 @@ def test_casadi_functions_round_trip(gen, tmp_path):
     lib = tmp_path / f"lib{gen.name}_fns.so"
     cbuild.run([cc, *cbuild.CASADI_FLAGS, "-O2", "-fPIC", "-shared", "-Dcasadi_int=long long",
                 f"-I{gen.folder}", gen.folder / f"{gen.name}_fns.c",
-                gen.folder / f"{gen.name}_plant.c", "-o", lib, "-lm"])
+                gen.folder / f"{gen.name}_plant.c", gen.folder / "tfcbf_status.c", "-o", lib,
+                "-lm"])  # tfcbf_status.c: the runtime guard the functions point at
     rng = np.random.default_rng(20240)
     names = []
     for fn, kind in _functions(gen):

@@ -27,6 +27,7 @@ import casadi as ca
 from . import __version__
 from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design, xbar_map
+from .cfloat import float_clean
 from .errors import TfcbfError
 from .models import dynamics_function
 from .sim import plant_function
@@ -65,31 +66,54 @@ class AgentCode:
     prefix: str
     dyn: ca.Function
     delta: DeltaEstimate
+    fns: str  # base name of the CasADi file holding the agent's functions
 
 
-def _casadi_files(basename: str, functions: list[ca.Function]) -> dict[str, bytes]:
-    """CasADi C for ``functions`` in ``basename.c``, with a guarded ``basename.h``."""
+def casadi_c(basename: str, functions: list[ca.Function]) -> tuple[str, str]:
+    """CasADi's own C text (``basename.c``, ``basename.h``) for ``functions``."""
     cg = ca.CodeGenerator(f"{basename}.c", {"with_header": True, "casadi_int": "int",
-                                            "casadi_real": "tfcbf_real"})
+                                            "casadi_real": "tfcbf_real",
+                                            "infinity": "TFCBF_INF"})
     cg.add_include("tfcbf_types.h", True)
     for fn in functions:
         cg.add(fn)
     with tempfile.TemporaryDirectory() as tmp:
         cg.generate(tmp + os.sep)
-        c_text = Path(tmp, f"{basename}.c").read_bytes()
-        h_text = Path(tmp, f"{basename}.h").read_text()
-    guard = f"{basename.upper()}_H"
+        return Path(tmp, f"{basename}.c").read_text(), Path(tmp, f"{basename}.h").read_text()
+
+
+def _casadi_files(basename: str, functions: list[ca.Function],
+                  guard: bool = True) -> dict[str, bytes]:
+    """CasADi C for ``functions`` in ``basename.c``, float-clean (cfloat.py), with a guarded
+    ``basename.h``.  With ``guard``, both carry the real-type guard ``<basename>_float`` /
+    ``_double``: a pointer to the runtime's guard (tfcbf_types.h) that the controllers'
+    configurations point at, so that a controller, its functions and the runtime built for
+    different real types (or runtime versions) do not link together."""
+    c_text, h_text = casadi_c(basename, functions)
+    c_text = float_clean(c_text)
+    tag = f"TFCBF_REAL_TAG({basename})"
+    decl = ""
+    if guard:
+        c_text += ("\n/* Link-time guard of the real type and runtime version "
+                   f"(tfcbf_types.h). */\nconst char *const {tag} = &TFCBF_RUNTIME_GUARD;\n")
+        decl = f"/* Link-time guard (tfcbf_types.h). */\nextern const char *const {tag};\n\n"
+    include_guard = f"{basename.upper()}_H"
     header = (f"/* {basename}.h - CasADi-generated functions, behind an include guard. */\n"
-              f"#ifndef {guard}\n#define {guard}\n\n#include \"tfcbf_types.h\"\n\n"
-              f"{h_text}\n#endif /* {guard} */\n")
-    return {f"{basename}.c": c_text, f"{basename}.h": header.encode()}
+              f"#ifndef {include_guard}\n#define {include_guard}\n\n"
+              f"#include \"tfcbf_types.h\"\n\n{h_text}\n{decl}#endif /* {include_guard} */\n")
+    return {f"{basename}.c": c_text.encode(), f"{basename}.h": header.encode()}
 
 
-def _sizes(*functions: ca.Function) -> dict[str, int]:
-    return {"sz_arg": max(max(f.sz_arg() for f in functions), 1),
-            "sz_res": max(max(f.sz_res() for f in functions), 1),
-            "sz_iw": max(max(f.sz_iw() for f in functions), 1),
-            "sz_w": max(max(f.sz_w() for f in functions), 1)}
+def _sizes(*names: str) -> dict[str, str]:
+    """Work-array sizes from CasADi's own ``<fn>_SZ_*`` macros (the generated code's real
+    needs; ``Function.sz_w()`` counts the virtual machine's registers, which the generated C
+    keeps in locals), at least 1 since C has no empty arrays."""
+    def size(kind: str) -> str:
+        out = "1"
+        for n in names:
+            out = f"TFCBF_SZ_MAX({n}_SZ_{kind}, {out})"
+        return out
+    return {f"sz_{k.lower()}": size(k) for k in ("ARG", "RES", "IW", "W")}
 
 
 def _agent_code(code: AgentCode) -> tuple[str, str]:
@@ -104,7 +128,8 @@ def _agent_code(code: AgentCode) -> tuple[str, str]:
                 terms_doc="; ".join(d.term.text for d in b.terms).replace("*/", "* /"),
                 alpha=c_real(t.alpha), beta=c_real(t.beta), gamma1=c_real(1.0 + 1.0 / t.mu),
                 gamma2=c_real(1.0 - 1.0 / t.mu), delta=c_real(code.delta.value),
-                slack_weight=c_real(t.slack_weight), **_sizes(b.function, code.dyn))
+                slack_weight=c_real(t.slack_weight), fns=code.fns,
+                **_sizes(f"{prefix}_barrier", f"{prefix}_dyn"))
     return (_template("agent_decl.h.in").substitute(subs),
             _template("agent.c.in").substitute(subs))
 
@@ -126,7 +151,7 @@ def _team_code(design: Design, codes: list[AgentCode], plant: ca.Function) -> st
         n_agents=len(codes), agent_rows="".join(rows), nx=len(x0),
         nu=sum(a.model.m for a in spec.agents), x0=_reals(x0), dt=c_real(spec.dt),
         steps=spec.steps, integrator="TFCBF_RK4" if spec.integrator == "rk4" else "TFCBF_EULER",
-        **_sizes(plant))
+        **_sizes(f"{spec.name}_plant"))
 
 
 def _json_number(v: float):
@@ -173,13 +198,14 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     codes = []
     for b in design.agents:
         prefix = f"{name}_{b.agent.name}"
-        codes.append(AgentCode(b, prefix, dynamics_function(b.agent.model, f"{prefix}_dyn"), deltas[b.agent.name]))
+        codes.append(AgentCode(b, prefix, dynamics_function(b.agent.model, f"{prefix}_dyn"),
+                               deltas[b.agent.name], f"{name}_fns"))
     fns = []
     for c in codes:
         fns += [c.barrier.function, c.dyn]
     files = _casadi_files(f"{name}_fns", fns)
     plant = plant_function(spec)
-    files.update(_casadi_files(f"{name}_plant", [plant]))
+    files.update(_casadi_files(f"{name}_plant", [plant], guard=False))
     decls, bodies = zip(*(_agent_code(c) for c in codes))
     xbar_doc = "; ".join(f"{c.barrier.agent.name}: {', '.join(c.barrier.neighbours)}"
                          for c in codes)

@@ -29,6 +29,7 @@ const tfcbf_agent_config paper_example_r1_config = {
     .u_min = paper_example_r1_u_min,
     .u_max = paper_example_r1_u_max,
     .deactivation = paper_example_r1_deactivation,
+    .guard = &TFCBF_REAL_TAG(paper_example_fns),
 };
 
 int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
@@ -40,11 +41,11 @@ int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_W, 1))];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    int iw[1];
-    const tfcbf_real *arg[3];
-    tfcbf_real *res[4];
+    int iw[TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_IW, 1))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_ARG, 1))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_RES, 1))];
     int i;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
@@ -103,6 +104,7 @@ const tfcbf_agent_config paper_example_r2_config = {
     .u_min = paper_example_r2_u_min,
     .u_max = paper_example_r2_u_max,
     .deactivation = paper_example_r2_deactivation,
+    .guard = &TFCBF_REAL_TAG(paper_example_fns),
 };
 
 int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
@@ -114,11 +116,11 @@ int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_W, 1))];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    int iw[1];
-    const tfcbf_real *arg[3];
-    tfcbf_real *res[4];
+    int iw[TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_IW, 1))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_ARG, 1))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_RES, 1))];
     int i;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
@@ -177,6 +179,7 @@ const tfcbf_agent_config paper_example_r3_config = {
     .u_min = paper_example_r3_u_min,
     .u_max = paper_example_r3_u_max,
     .deactivation = paper_example_r3_deactivation,
+    .guard = &TFCBF_REAL_TAG(paper_example_fns),
 };
 
 int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
@@ -188,11 +191,11 @@ int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_W, 1))];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    int iw[1];
-    const tfcbf_real *arg[3];
-    tfcbf_real *res[4];
+    int iw[TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_IW, 1))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_ARG, 1))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_RES, 1))];
     int i;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;

@@ -138,4 +138,7 @@ int paper_example_fns_casadi_real_size(void);
 } /* extern "C" */
 #endif
 
+/* Link-time guard (tfcbf_types.h). */
+extern const char *const TFCBF_REAL_TAG(paper_example_fns);
+
 #endif /* PAPER_EXAMPLE_FNS_H */

@@ -64,32 +64,33 @@ static const casadi_int casadi_s0[3] = {9, 1, 1};
 
 /* paper_example_plant:(x[9],u[9])->(xdot[9]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24;
-  a00=1.1547005383792514e-02;
+  a00=TFCBF_R(1.1547005383792514e-02);
   a01=arg[0]? arg[0][2] : 0;
-  a02=cos(a01);
+  a02=TFCBF_COS(a01);
   a03=(a00*a02);
-  a04=6.6666666666666654e-03;
-  a05=sin(a01);
+  a04=TFCBF_R(6.6666666666666654e-03);
+  a05=TFCBF_SIN(a01);
   a06=(a04*a05);
   a03=(a03-a06);
   a06=arg[1]? arg[1][1] : 0;
   a03=(a03*a06);
-  a07=-1.3333333333333332e-02;
+  a07=-TFCBF_R(1.3333333333333332e-02);
   a08=(a07*a05);
   a09=arg[1]? arg[1][0] : 0;
   a08=(a08*a09);
   a03=(a03-a08);
-  a08=-1.1547005383792514e-02;
+  a08=-TFCBF_R(1.1547005383792514e-02);
   a02=(a08*a02);
   a05=(a04*a05);
   a02=(a02-a05);
   a05=arg[1]? arg[1][2] : 0;
   a02=(a02*a05);
   a03=(a03+a02);
-  a02=2.9999999999999999e-01;
+  a02=TFCBF_R(2.9999999999999999e-01);
   a10=arg[0]? arg[0][0] : 0;
   a11=arg[0]? arg[0][3] : 0;
   a12=(a10-a11);
@@ -100,10 +101,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a14-a15);
   a17=casadi_sq(a16);
   a12=(a12+a17);
-  a17=2.5000000000000000e-01;
+  a17=TFCBF_R(2.5000000000000000e-01);
   a12=(a12/a17);
   a12=(-a12);
-  a12=exp(a12);
+  a12=TFCBF_EXP(a12);
   a13=(a13*a12);
   a18=arg[0]? arg[0][6] : 0;
   a19=(a10-a18);
@@ -115,15 +116,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19+a23);
   a19=(a19/a17);
   a19=(-a19);
-  a19=exp(a19);
+  a19=TFCBF_EXP(a19);
   a20=(a20*a19);
   a13=(a13+a20);
   a03=(a03+a13);
   if (res[0]!=0) res[0][0]=a03;
-  a03=cos(a01);
+  a03=TFCBF_COS(a01);
   a13=(a07*a03);
   a13=(a13*a09);
-  a01=sin(a01);
+  a01=TFCBF_SIN(a01);
   a20=(a00*a01);
   a23=(a04*a03);
   a20=(a20+a23);
@@ -141,7 +142,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16+a22);
   a13=(a13+a16);
   if (res[0]!=0) res[0][1]=a13;
-  a13=3.3333333333333333e-02;
+  a13=TFCBF_R(3.3333333333333333e-02);
   a09=(a13*a09);
   a06=(a13*a06);
   a09=(a09+a06);
@@ -149,9 +150,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09+a05);
   if (res[0]!=0) res[0][2]=a09;
   a09=arg[0]? arg[0][5] : 0;
-  a05=cos(a09);
+  a05=TFCBF_COS(a09);
   a06=(a00*a05);
-  a16=sin(a09);
+  a16=TFCBF_SIN(a09);
   a22=(a04*a16);
   a06=(a06-a22);
   a22=arg[1]? arg[1][4] : 0;
@@ -174,7 +175,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a03);
   a05=(a05/a17);
   a05=(-a05);
-  a05=exp(a05);
+  a05=TFCBF_EXP(a05);
   a19=(a19*a05);
   a03=(a11-a18);
   a20=(a02*a03);
@@ -184,15 +185,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03+a24);
   a03=(a03/a17);
   a03=(-a03);
-  a03=exp(a03);
+  a03=TFCBF_EXP(a03);
   a20=(a20*a03);
   a19=(a19+a20);
   a06=(a06+a19);
   if (res[0]!=0) res[0][3]=a06;
-  a06=cos(a09);
+  a06=TFCBF_COS(a09);
   a19=(a07*a06);
   a19=(a19*a12);
-  a09=sin(a09);
+  a09=TFCBF_SIN(a09);
   a20=(a00*a09);
   a24=(a04*a06);
   a20=(a20+a24);
@@ -217,9 +218,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12+a16);
   if (res[0]!=0) res[0][5]=a12;
   a12=arg[0]? arg[0][8] : 0;
-  a16=cos(a12);
+  a16=TFCBF_COS(a12);
   a22=(a00*a16);
-  a19=sin(a12);
+  a19=TFCBF_SIN(a12);
   a01=(a04*a19);
   a22=(a22-a01);
   a01=arg[1]? arg[1][7] : 0;
@@ -242,7 +243,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10+a23);
   a10=(a10/a17);
   a10=(-a10);
-  a10=exp(a10);
+  a10=TFCBF_EXP(a10);
   a16=(a16*a10);
   a18=(a18-a11);
   a11=(a02*a18);
@@ -252,15 +253,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a18+a15);
   a18=(a18/a17);
   a18=(-a18);
-  a18=exp(a18);
+  a18=TFCBF_EXP(a18);
   a11=(a11*a18);
   a16=(a16+a11);
   a22=(a22+a16);
   if (res[0]!=0) res[0][6]=a22;
-  a22=cos(a12);
+  a22=TFCBF_COS(a12);
   a07=(a07*a22);
   a07=(a07*a03);
-  a12=sin(a12);
+  a12=TFCBF_SIN(a12);
   a00=(a00*a12);
   a16=(a04*a22);
   a00=(a00+a16);
@@ -296,6 +297,7 @@ CASADI_SYMBOL_EXPORT int paper_example_plant_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_plant_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_plant_incref(void) {

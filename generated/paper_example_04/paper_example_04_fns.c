@@ -65,7 +65,7 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #if __STDC_VERSION__ < 199901L
   return x<y ? x : y;
 #else
-  return fmin(x, y);
+  return TFCBF_FMIN(x, y);
 #endif
 }
 
@@ -85,12 +85,13 @@ static const casadi_int casadi_s3[3] = {3, 3, 1};
 
 /* paper_example_04_r1_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=2.;
+  a00=TFCBF_R(2.);
   a01=arg[0]? arg[0][0] : 0;
-  a02=8.0000000000000004e-01;
+  a02=TFCBF_R(8.0000000000000004e-01);
   a02=(a01+a02);
   a03=arg[0]? arg[0][3] : 0;
   a02=(a02-a03);
@@ -100,44 +101,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a04-a05);
   a06=casadi_sq(a05);
   a03=(a03+a06);
-  a06=1.0000000000000001e-09;
+  a06=TFCBF_R(1.0000000000000001e-09);
   a03=(a03+a06);
-  a03=sqrt(a03);
+  a03=TFCBF_SQRT(a03);
   a07=(a00-a03);
-  a08=-2.9999525658350974e+00;
-  a09=-7.6902860206767690e-02;
+  a08=-TFCBF_R(2.9999525658350974e+00);
+  a09=-TFCBF_R(7.6902860206767690e-02);
   a10=arg[1]? arg[1][0] : 0;
   a09=(a09*a10);
-  a09=exp(a09);
+  a09=TFCBF_EXP(a09);
   a11=(a08*a09);
-  a12=9.9998418861169913e-01;
+  a12=TFCBF_R(9.9998418861169913e-01);
   a11=(a11+a12);
   a07=(a07-a11);
-  a11=1.0000000000000000e+20;
-  a13=1.;
+  a11=TFCBF_R(1.0000000000000000e+20);
+  a13=TFCBF_R(1.);
   a14=arg[2]? arg[2][0] : 0;
   a14=(a13-a14);
   a14=(a11*a14);
   a07=(a07+a14);
-  a14=7.7000000000000002e+00;
+  a14=TFCBF_R(7.7000000000000002e+00);
   a15=arg[0]? arg[0][6] : 0;
   a15=(a01-a15);
   a16=casadi_sq(a15);
-  a17=-8.0000000000000004e-01;
+  a17=-TFCBF_R(8.0000000000000004e-01);
   a17=(a04+a17);
   a18=arg[0]? arg[0][7] : 0;
   a17=(a17-a18);
   a18=casadi_sq(a17);
   a16=(a16+a18);
   a16=(a16+a06);
-  a16=sqrt(a16);
+  a16=TFCBF_SQRT(a16);
   a14=(a14-a16);
-  a18=-1.1549952565835097e+01;
-  a19=-4.6141716124060608e-02;
+  a18=-TFCBF_R(1.1549952565835097e+01);
+  a19=-TFCBF_R(4.6141716124060608e-02);
   a19=(a19*a10);
-  a19=exp(a19);
+  a19=TFCBF_EXP(a19);
   a18=(a18*a19);
-  a20=3.8499841886116992e+00;
+  a20=TFCBF_R(3.8499841886116992e+00);
   a18=(a18+a20);
   a14=(a14-a18);
   a18=arg[2]? arg[2][1] : 0;
@@ -145,19 +146,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a11*a18);
   a14=(a14+a18);
   a18=casadi_fmin(a07,a14);
-  a20=-1.2000000000000000e+00;
+  a20=-TFCBF_R(1.2000000000000000e+00);
   a01=(a01-a20);
   a20=casadi_sq(a01);
-  a21=1.2000000000000000e+00;
+  a21=TFCBF_R(1.2000000000000000e+00);
   a04=(a04-a21);
   a21=casadi_sq(a04);
   a20=(a20+a21);
   a20=(a20+a06);
-  a20=sqrt(a20);
+  a20=TFCBF_SQRT(a20);
   a00=(a00-a20);
-  a06=-1.6479184330021650e-02;
+  a06=-TFCBF_R(1.6479184330021650e-02);
   a06=(a06*a10);
-  a06=exp(a06);
+  a06=TFCBF_EXP(a06);
   a08=(a08*a06);
   a08=(a08+a12);
   a00=(a00-a08);
@@ -166,25 +167,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11*a08);
   a00=(a00+a11);
   a11=casadi_fmin(a18,a00);
-  a08=-5.;
+  a08=-TFCBF_R(5.);
   a12=(a07-a11);
   a12=(a08*a12);
-  a12=exp(a12);
+  a12=TFCBF_EXP(a12);
   a10=(a14-a11);
   a10=(a08*a10);
-  a10=exp(a10);
+  a10=TFCBF_EXP(a10);
   a21=(a12+a10);
   a22=(a00-a11);
   a22=(a08*a22);
-  a22=exp(a22);
+  a22=TFCBF_EXP(a22);
   a21=(a21+a22);
-  a23=log(a21);
-  a24=5.;
+  a23=TFCBF_LOG(a21);
+  a24=TFCBF_R(5.);
   a23=(a23/a24);
   a11=(a11-a23);
   if (res[0]!=0) res[0][0]=a11;
-  a01=(2.*a01);
-  a11=-2.0000000000000001e-01;
+  a01=(TFCBF_R(2.)*a01);
+  a11=-TFCBF_R(2.0000000000000001e-01);
   a11=(a11/a21);
   a23=(a22*a11);
   a23=(a08*a23);
@@ -201,10 +202,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13-a11);
   a24=(a24*a13);
   a23=(a23+a24);
-  a20=(2.*a20);
+  a20=(TFCBF_R(2.)*a20);
   a23=(a23/a20);
   a01=(a01*a23);
-  a15=(2.*a15);
+  a15=(TFCBF_R(2.)*a15);
   a20=(a14<=a07);
   a24=(a07<=a14);
   a28=(a24+a20);
@@ -213,31 +214,31 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25*a13);
   a20=(a20*a25);
   a27=(a27+a20);
-  a16=(2.*a16);
+  a16=(TFCBF_R(2.)*a16);
   a27=(a27/a16);
   a15=(a15*a27);
   a01=(a01+a15);
-  a02=(2.*a02);
+  a02=(TFCBF_R(2.)*a02);
   a24=(a24/a28);
   a24=(a24*a25);
   a11=(a11+a24);
-  a03=(2.*a03);
+  a03=(TFCBF_R(2.)*a03);
   a11=(a11/a03);
   a02=(a02*a11);
   a01=(a01+a02);
   a01=(-a01);
   if (res[1]!=0) res[1][0]=a01;
-  a04=(2.*a04);
+  a04=(TFCBF_R(2.)*a04);
   a04=(a04*a23);
-  a17=(2.*a17);
+  a17=(TFCBF_R(2.)*a17);
   a17=(a17*a27);
   a04=(a04+a17);
-  a05=(2.*a05);
+  a05=(TFCBF_R(2.)*a05);
   a05=(a05*a11);
   a04=(a04+a05);
   a04=(-a04);
   if (res[1]!=0) res[1][1]=a04;
-  a11=0.;
+  a11=TFCBF_R(0.);
   if (res[1]!=0) res[1][2]=a11;
   if (res[2]!=0) res[2][0]=a01;
   if (res[2]!=0) res[2][1]=a04;
@@ -256,21 +257,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a14<=a07);
   a07=(a17+a14);
   a17=(a17/a07);
-  a15=2.3070493279735055e-01;
+  a15=TFCBF_R(2.3070493279735055e-01);
   a15=(a15*a09);
   a17=(a17*a15);
   a14=(a14/a07);
-  a07=5.3293463253912854e-01;
+  a07=TFCBF_R(5.3293463253912854e-01);
   a07=(a07*a19);
   a14=(a14*a07);
   a17=(a17+a14);
   a11=(a11*a17);
   a00=(a00/a18);
-  a18=4.9436771313717980e-02;
+  a18=TFCBF_R(4.9436771313717980e-02);
   a18=(a18*a06);
   a00=(a00*a18);
   a11=(a11+a00);
-  a00=2.0000000000000001e-01;
+  a00=TFCBF_R(2.0000000000000001e-01);
   a15=(a11-a15);
   a15=(a08*a15);
   a12=(a12*a15);
@@ -299,6 +300,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r1_barrier_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r1_barrier_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r1_barrier_incref(void) {
@@ -373,36 +375,37 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r1_barrier_work_bytes(casadi_int *sz_a
 
 /* paper_example_04_r1_dyn:(x[3])->(f[3],g[3x3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=0.;
+  a0=TFCBF_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
-  a0=-1.3333333333333332e-02;
+  a0=-TFCBF_R(1.3333333333333332e-02);
   a1=arg[0]? arg[0][2] : 0;
-  a2=sin(a1);
+  a2=TFCBF_SIN(a1);
   a3=(a0*a2);
   a3=(-a3);
   if (res[1]!=0) res[1][0]=a3;
-  a3=cos(a1);
+  a3=TFCBF_COS(a1);
   a0=(a0*a3);
   if (res[1]!=0) res[1][1]=a0;
-  a0=3.3333333333333333e-02;
+  a0=TFCBF_R(3.3333333333333333e-02);
   if (res[1]!=0) res[1][2]=a0;
-  a4=1.1547005383792514e-02;
-  a5=cos(a1);
+  a4=TFCBF_R(1.1547005383792514e-02);
+  a5=TFCBF_COS(a1);
   a6=(a4*a5);
-  a7=6.6666666666666654e-03;
+  a7=TFCBF_R(6.6666666666666654e-03);
   a8=(a7*a2);
   a6=(a6-a8);
   if (res[1]!=0) res[1][3]=a6;
-  a1=sin(a1);
+  a1=TFCBF_SIN(a1);
   a4=(a4*a1);
   a6=(a7*a3);
   a4=(a4+a6);
   if (res[1]!=0) res[1][4]=a4;
   if (res[1]!=0) res[1][5]=a0;
-  a4=-1.1547005383792514e-02;
+  a4=-TFCBF_R(1.1547005383792514e-02);
   a5=(a4*a5);
   a2=(a7*a2);
   a5=(a5-a2);
@@ -424,6 +427,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r1_dyn_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r1_dyn_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r1_dyn_incref(void) {
@@ -490,12 +494,13 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r1_dyn_work_bytes(casadi_int *sz_arg, 
 
 /* paper_example_04_r2_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=2.;
+  a00=TFCBF_R(2.);
   a01=arg[0]? arg[0][3] : 0;
-  a02=8.0000000000000004e-01;
+  a02=TFCBF_R(8.0000000000000004e-01);
   a03=(a01-a02);
   a04=arg[0]? arg[0][0] : 0;
   a03=(a03-a04);
@@ -505,41 +510,41 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a05-a06);
   a07=casadi_sq(a06);
   a04=(a04+a07);
-  a07=1.0000000000000001e-09;
+  a07=TFCBF_R(1.0000000000000001e-09);
   a04=(a04+a07);
-  a04=sqrt(a04);
+  a04=TFCBF_SQRT(a04);
   a00=(a00-a04);
-  a08=-2.9999525658350974e+00;
-  a09=-7.6902860206767690e-02;
+  a08=-TFCBF_R(2.9999525658350974e+00);
+  a09=-TFCBF_R(7.6902860206767690e-02);
   a10=arg[1]? arg[1][0] : 0;
   a09=(a09*a10);
-  a09=exp(a09);
+  a09=TFCBF_EXP(a09);
   a08=(a08*a09);
-  a11=9.9998418861169913e-01;
+  a11=TFCBF_R(9.9998418861169913e-01);
   a08=(a08+a11);
   a00=(a00-a08);
-  a08=1.0000000000000000e+20;
-  a11=1.;
+  a08=TFCBF_R(1.0000000000000000e+20);
+  a11=TFCBF_R(1.);
   a12=arg[2]? arg[2][0] : 0;
   a12=(a11-a12);
   a12=(a08*a12);
   a00=(a00+a12);
-  a12=4.;
-  a13=1.2000000000000000e+00;
+  a12=TFCBF_R(4.);
+  a13=TFCBF_R(1.2000000000000000e+00);
   a14=(a01-a13);
   a15=casadi_sq(a14);
   a13=(a05-a13);
   a16=casadi_sq(a13);
   a15=(a15+a16);
   a15=(a15+a07);
-  a15=sqrt(a15);
+  a15=TFCBF_SQRT(a15);
   a12=(a12-a15);
-  a16=-5.9999525658350974e+00;
-  a17=-3.5493627787738936e-02;
+  a16=-TFCBF_R(5.9999525658350974e+00);
+  a17=-TFCBF_R(3.5493627787738936e-02);
   a17=(a17*a10);
-  a17=exp(a17);
+  a17=TFCBF_EXP(a17);
   a16=(a16*a17);
-  a18=1.9999841886116991e+00;
+  a18=TFCBF_R(1.9999841886116991e+00);
   a16=(a16+a18);
   a12=(a12-a16);
   a16=arg[2]? arg[2][1] : 0;
@@ -547,7 +552,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a08*a16);
   a12=(a12+a16);
   a16=casadi_fmin(a00,a12);
-  a18=5.;
+  a18=TFCBF_R(5.);
   a01=(a01+a02);
   a02=arg[0]? arg[0][6] : 0;
   a01=(a01-a02);
@@ -557,14 +562,14 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=casadi_sq(a05);
   a02=(a02+a19);
   a02=(a02+a07);
-  a02=sqrt(a02);
+  a02=TFCBF_SQRT(a02);
   a07=(a18-a02);
-  a19=-7.4999525658350974e+00;
-  a20=-1.6479184330021650e-02;
+  a19=-TFCBF_R(7.4999525658350974e+00);
+  a20=-TFCBF_R(1.6479184330021650e-02);
   a20=(a20*a10);
-  a20=exp(a20);
+  a20=TFCBF_EXP(a20);
   a19=(a19*a20);
-  a10=2.4999841886116991e+00;
+  a10=TFCBF_R(2.4999841886116991e+00);
   a19=(a19+a10);
   a07=(a07-a19);
   a19=arg[2]? arg[2][2] : 0;
@@ -572,24 +577,24 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08*a19);
   a07=(a07+a08);
   a08=casadi_fmin(a16,a07);
-  a19=-5.;
+  a19=-TFCBF_R(5.);
   a10=(a00-a08);
   a10=(a19*a10);
-  a10=exp(a10);
+  a10=TFCBF_EXP(a10);
   a21=(a12-a08);
   a21=(a19*a21);
-  a21=exp(a21);
+  a21=TFCBF_EXP(a21);
   a22=(a10+a21);
   a23=(a07-a08);
   a23=(a19*a23);
-  a23=exp(a23);
+  a23=TFCBF_EXP(a23);
   a22=(a22+a23);
-  a24=log(a22);
+  a24=TFCBF_LOG(a22);
   a24=(a24/a18);
   a08=(a08-a24);
   if (res[0]!=0) res[0][0]=a08;
-  a01=(2.*a01);
-  a08=-2.0000000000000001e-01;
+  a01=(TFCBF_R(2.)*a01);
+  a08=-TFCBF_R(2.0000000000000001e-01);
   a08=(a08/a22);
   a24=(a23*a08);
   a24=(a19*a24);
@@ -606,10 +611,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11-a08);
   a18=(a18*a11);
   a24=(a24+a18);
-  a02=(2.*a02);
+  a02=(TFCBF_R(2.)*a02);
   a24=(a24/a02);
   a01=(a01*a24);
-  a14=(2.*a14);
+  a14=(TFCBF_R(2.)*a14);
   a02=(a12<=a00);
   a18=(a00<=a12);
   a28=(a18+a02);
@@ -618,31 +623,31 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25*a11);
   a02=(a02*a25);
   a27=(a27+a02);
-  a15=(2.*a15);
+  a15=(TFCBF_R(2.)*a15);
   a27=(a27/a15);
   a14=(a14*a27);
   a14=(a01+a14);
-  a03=(2.*a03);
+  a03=(TFCBF_R(2.)*a03);
   a18=(a18/a28);
   a18=(a18*a25);
   a08=(a08+a18);
-  a04=(2.*a04);
+  a04=(TFCBF_R(2.)*a04);
   a08=(a08/a04);
   a03=(a03*a08);
   a14=(a14+a03);
   a14=(-a14);
   if (res[1]!=0) res[1][0]=a14;
-  a05=(2.*a05);
+  a05=(TFCBF_R(2.)*a05);
   a05=(a05*a24);
-  a13=(2.*a13);
+  a13=(TFCBF_R(2.)*a13);
   a13=(a13*a27);
   a13=(a05+a13);
-  a06=(2.*a06);
+  a06=(TFCBF_R(2.)*a06);
   a06=(a06*a08);
   a13=(a13+a06);
   a13=(-a13);
   if (res[1]!=0) res[1][1]=a13;
-  a08=0.;
+  a08=TFCBF_R(0.);
   if (res[1]!=0) res[1][2]=a08;
   if (res[2]!=0) res[2][0]=a03;
   if (res[2]!=0) res[2][1]=a06;
@@ -661,21 +666,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12<=a00);
   a00=(a05+a12);
   a05=(a05/a00);
-  a01=2.3070493279735055e-01;
+  a01=TFCBF_R(2.3070493279735055e-01);
   a01=(a01*a09);
   a05=(a05*a01);
   a12=(a12/a00);
-  a00=2.1296008311584014e-01;
+  a00=TFCBF_R(2.1296008311584014e-01);
   a00=(a00*a17);
   a12=(a12*a00);
   a05=(a05+a12);
   a08=(a08*a05);
   a07=(a07/a16);
-  a16=1.2359310079881540e-01;
+  a16=TFCBF_R(1.2359310079881540e-01);
   a16=(a16*a20);
   a07=(a07*a16);
   a08=(a08+a07);
-  a07=2.0000000000000001e-01;
+  a07=TFCBF_R(2.0000000000000001e-01);
   a01=(a08-a01);
   a01=(a19*a01);
   a10=(a10*a01);
@@ -704,6 +709,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r2_barrier_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r2_barrier_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r2_barrier_incref(void) {
@@ -778,36 +784,37 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r2_barrier_work_bytes(casadi_int *sz_a
 
 /* paper_example_04_r2_dyn:(x[3])->(f[3],g[3x3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=0.;
+  a0=TFCBF_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
-  a0=-1.3333333333333332e-02;
+  a0=-TFCBF_R(1.3333333333333332e-02);
   a1=arg[0]? arg[0][2] : 0;
-  a2=sin(a1);
+  a2=TFCBF_SIN(a1);
   a3=(a0*a2);
   a3=(-a3);
   if (res[1]!=0) res[1][0]=a3;
-  a3=cos(a1);
+  a3=TFCBF_COS(a1);
   a0=(a0*a3);
   if (res[1]!=0) res[1][1]=a0;
-  a0=3.3333333333333333e-02;
+  a0=TFCBF_R(3.3333333333333333e-02);
   if (res[1]!=0) res[1][2]=a0;
-  a4=1.1547005383792514e-02;
-  a5=cos(a1);
+  a4=TFCBF_R(1.1547005383792514e-02);
+  a5=TFCBF_COS(a1);
   a6=(a4*a5);
-  a7=6.6666666666666654e-03;
+  a7=TFCBF_R(6.6666666666666654e-03);
   a8=(a7*a2);
   a6=(a6-a8);
   if (res[1]!=0) res[1][3]=a6;
-  a1=sin(a1);
+  a1=TFCBF_SIN(a1);
   a4=(a4*a1);
   a6=(a7*a3);
   a4=(a4+a6);
   if (res[1]!=0) res[1][4]=a4;
   if (res[1]!=0) res[1][5]=a0;
-  a4=-1.1547005383792514e-02;
+  a4=-TFCBF_R(1.1547005383792514e-02);
   a5=(a4*a5);
   a2=(a7*a2);
   a5=(a5-a2);
@@ -829,6 +836,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r2_dyn_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r2_dyn_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r2_dyn_incref(void) {
@@ -895,57 +903,58 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r2_dyn_work_bytes(casadi_int *sz_arg, 
 
 /* paper_example_04_r3_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=7.7000000000000002e+00;
+  a00=TFCBF_R(7.7000000000000002e+00);
   a01=arg[0]? arg[0][6] : 0;
   a02=arg[0]? arg[0][0] : 0;
   a02=(a01-a02);
   a03=casadi_sq(a02);
   a04=arg[0]? arg[0][7] : 0;
-  a05=-8.0000000000000004e-01;
+  a05=-TFCBF_R(8.0000000000000004e-01);
   a05=(a04-a05);
   a06=arg[0]? arg[0][1] : 0;
   a05=(a05-a06);
   a06=casadi_sq(a05);
   a03=(a03+a06);
-  a06=1.0000000000000001e-09;
+  a06=TFCBF_R(1.0000000000000001e-09);
   a03=(a03+a06);
-  a03=sqrt(a03);
+  a03=TFCBF_SQRT(a03);
   a00=(a00-a03);
-  a07=-1.1549952565835097e+01;
-  a08=-4.6141716124060608e-02;
+  a07=-TFCBF_R(1.1549952565835097e+01);
+  a08=-TFCBF_R(4.6141716124060608e-02);
   a09=arg[1]? arg[1][0] : 0;
   a08=(a08*a09);
-  a08=exp(a08);
+  a08=TFCBF_EXP(a08);
   a07=(a07*a08);
-  a10=3.8499841886116992e+00;
+  a10=TFCBF_R(3.8499841886116992e+00);
   a07=(a07+a10);
   a00=(a00-a07);
-  a07=1.0000000000000000e+20;
-  a10=1.;
+  a07=TFCBF_R(1.0000000000000000e+20);
+  a10=TFCBF_R(1.);
   a11=arg[2]? arg[2][0] : 0;
   a11=(a10-a11);
   a11=(a07*a11);
   a00=(a00+a11);
-  a11=5.;
-  a12=1.2000000000000000e+00;
+  a11=TFCBF_R(5.);
+  a12=TFCBF_R(1.2000000000000000e+00);
   a12=(a01-a12);
   a13=casadi_sq(a12);
-  a14=-1.2000000000000000e+00;
+  a14=-TFCBF_R(1.2000000000000000e+00);
   a14=(a04-a14);
   a15=casadi_sq(a14);
   a13=(a13+a15);
   a13=(a13+a06);
-  a13=sqrt(a13);
+  a13=TFCBF_SQRT(a13);
   a15=(a11-a13);
-  a16=-7.4999525658350974e+00;
-  a17=-2.3070858062030304e-02;
+  a16=-TFCBF_R(7.4999525658350974e+00);
+  a17=-TFCBF_R(2.3070858062030304e-02);
   a17=(a17*a09);
-  a17=exp(a17);
+  a17=TFCBF_EXP(a17);
   a18=(a16*a17);
-  a19=2.4999841886116991e+00;
+  a19=TFCBF_R(2.4999841886116991e+00);
   a18=(a18+a19);
   a15=(a15-a18);
   a18=arg[2]? arg[2][1] : 0;
@@ -953,7 +962,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a07*a18);
   a15=(a15+a18);
   a18=casadi_fmin(a00,a15);
-  a20=8.0000000000000004e-01;
+  a20=TFCBF_R(8.0000000000000004e-01);
   a01=(a01-a20);
   a20=arg[0]? arg[0][3] : 0;
   a01=(a01-a20);
@@ -963,11 +972,11 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=casadi_sq(a04);
   a20=(a20+a21);
   a20=(a20+a06);
-  a20=sqrt(a20);
+  a20=TFCBF_SQRT(a20);
   a06=(a11-a20);
-  a21=-1.6479184330021650e-02;
+  a21=-TFCBF_R(1.6479184330021650e-02);
   a21=(a21*a09);
-  a21=exp(a21);
+  a21=TFCBF_EXP(a21);
   a16=(a16*a21);
   a16=(a16+a19);
   a06=(a06-a16);
@@ -976,24 +985,24 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07*a16);
   a06=(a06+a07);
   a07=casadi_fmin(a18,a06);
-  a16=-5.;
+  a16=-TFCBF_R(5.);
   a19=(a00-a07);
   a19=(a16*a19);
-  a19=exp(a19);
+  a19=TFCBF_EXP(a19);
   a09=(a15-a07);
   a09=(a16*a09);
-  a09=exp(a09);
+  a09=TFCBF_EXP(a09);
   a22=(a19+a09);
   a23=(a06-a07);
   a23=(a16*a23);
-  a23=exp(a23);
+  a23=TFCBF_EXP(a23);
   a22=(a22+a23);
-  a24=log(a22);
+  a24=TFCBF_LOG(a22);
   a24=(a24/a11);
   a07=(a07-a24);
   if (res[0]!=0) res[0][0]=a07;
-  a01=(2.*a01);
-  a07=-2.0000000000000001e-01;
+  a01=(TFCBF_R(2.)*a01);
+  a07=-TFCBF_R(2.0000000000000001e-01);
   a07=(a07/a22);
   a24=(a23*a07);
   a24=(a16*a24);
@@ -1010,10 +1019,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a07);
   a11=(a11*a10);
   a24=(a24+a11);
-  a20=(2.*a20);
+  a20=(TFCBF_R(2.)*a20);
   a24=(a24/a20);
   a01=(a01*a24);
-  a12=(2.*a12);
+  a12=(TFCBF_R(2.)*a12);
   a20=(a15<=a00);
   a11=(a00<=a15);
   a28=(a11+a20);
@@ -1022,31 +1031,31 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25*a10);
   a20=(a20*a25);
   a27=(a27+a20);
-  a13=(2.*a13);
+  a13=(TFCBF_R(2.)*a13);
   a27=(a27/a13);
   a12=(a12*a27);
   a12=(a01+a12);
-  a02=(2.*a02);
+  a02=(TFCBF_R(2.)*a02);
   a11=(a11/a28);
   a11=(a11*a25);
   a07=(a07+a11);
-  a03=(2.*a03);
+  a03=(TFCBF_R(2.)*a03);
   a07=(a07/a03);
   a02=(a02*a07);
   a12=(a12+a02);
   a12=(-a12);
   if (res[1]!=0) res[1][0]=a12;
-  a04=(2.*a04);
+  a04=(TFCBF_R(2.)*a04);
   a04=(a04*a24);
-  a14=(2.*a14);
+  a14=(TFCBF_R(2.)*a14);
   a14=(a14*a27);
   a14=(a04+a14);
-  a05=(2.*a05);
+  a05=(TFCBF_R(2.)*a05);
   a05=(a05*a07);
   a14=(a14+a05);
   a14=(-a14);
   if (res[1]!=0) res[1][1]=a14;
-  a07=0.;
+  a07=TFCBF_R(0.);
   if (res[1]!=0) res[1][2]=a07;
   if (res[2]!=0) res[2][0]=a02;
   if (res[2]!=0) res[2][1]=a05;
@@ -1065,21 +1074,21 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15<=a00);
   a00=(a14+a15);
   a14=(a14/a00);
-  a12=5.3293463253912854e-01;
+  a12=TFCBF_R(5.3293463253912854e-01);
   a12=(a12*a08);
   a14=(a14*a12);
   a15=(a15/a00);
-  a00=1.7303034111834154e-01;
+  a00=TFCBF_R(1.7303034111834154e-01);
   a00=(a00*a17);
   a15=(a15*a00);
   a14=(a14+a15);
   a07=(a07*a14);
   a06=(a06/a18);
-  a18=1.2359310079881540e-01;
+  a18=TFCBF_R(1.2359310079881540e-01);
   a18=(a18*a21);
   a06=(a06*a18);
   a07=(a07+a06);
-  a06=2.0000000000000001e-01;
+  a06=TFCBF_R(2.0000000000000001e-01);
   a12=(a07-a12);
   a12=(a16*a12);
   a19=(a19*a12);
@@ -1108,6 +1117,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r3_barrier_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r3_barrier_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r3_barrier_incref(void) {
@@ -1182,36 +1192,37 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r3_barrier_work_bytes(casadi_int *sz_a
 
 /* paper_example_04_r3_dyn:(x[3])->(f[3],g[3x3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
-  a0=0.;
+  a0=TFCBF_R(0.);
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
   if (res[0]!=0) res[0][2]=a0;
-  a0=-1.3333333333333332e-02;
+  a0=-TFCBF_R(1.3333333333333332e-02);
   a1=arg[0]? arg[0][2] : 0;
-  a2=sin(a1);
+  a2=TFCBF_SIN(a1);
   a3=(a0*a2);
   a3=(-a3);
   if (res[1]!=0) res[1][0]=a3;
-  a3=cos(a1);
+  a3=TFCBF_COS(a1);
   a0=(a0*a3);
   if (res[1]!=0) res[1][1]=a0;
-  a0=3.3333333333333333e-02;
+  a0=TFCBF_R(3.3333333333333333e-02);
   if (res[1]!=0) res[1][2]=a0;
-  a4=1.1547005383792514e-02;
-  a5=cos(a1);
+  a4=TFCBF_R(1.1547005383792514e-02);
+  a5=TFCBF_COS(a1);
   a6=(a4*a5);
-  a7=6.6666666666666654e-03;
+  a7=TFCBF_R(6.6666666666666654e-03);
   a8=(a7*a2);
   a6=(a6-a8);
   if (res[1]!=0) res[1][3]=a6;
-  a1=sin(a1);
+  a1=TFCBF_SIN(a1);
   a4=(a4*a1);
   a6=(a7*a3);
   a4=(a4+a6);
   if (res[1]!=0) res[1][4]=a4;
   if (res[1]!=0) res[1][5]=a0;
-  a4=-1.1547005383792514e-02;
+  a4=-TFCBF_R(1.1547005383792514e-02);
   a5=(a4*a5);
   a2=(a7*a2);
   a5=(a5-a2);
@@ -1233,6 +1244,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn_checkout(void) {
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r3_dyn_release(int mem) {
+  (void)mem;
 }
 
 CASADI_SYMBOL_EXPORT void paper_example_04_r3_dyn_incref(void) {
@@ -1301,3 +1313,6 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn_work_bytes(casadi_int *sz_arg, 
 #ifdef __cplusplus
 } /* extern "C" */
 #endif
+
+/* Link-time guard of the real type and runtime version (tfcbf_types.h). */
+const char *const TFCBF_REAL_TAG(paper_example_04_fns) = &TFCBF_RUNTIME_GUARD;

@@ -21,10 +21,10 @@ static const tfcbf_real paper_example_04_x0[9] = {TFCBF_R(0.0), TFCBF_R(-3.0), T
 
 static int paper_example_04_plant_eval(const tfcbf_real *x, const tfcbf_real *u, tfcbf_real *xdot)
 {
-    tfcbf_real w[25];
-    int iw[1];
-    const tfcbf_real *arg[2];
-    tfcbf_real *res[1];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_plant_SZ_W, 1)];
+    int iw[TFCBF_SZ_MAX(paper_example_04_plant_SZ_IW, 1)];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_plant_SZ_ARG, 1)];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_plant_SZ_RES, 1)];
     arg[0] = x;
     arg[1] = u;
     res[0] = xdot;

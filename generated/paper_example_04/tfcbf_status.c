@@ -4,6 +4,9 @@
  */
 #include "tfcbf_types.h"
 
+/* The link-time guard of tfcbf_types.h: link this runtime once per binary. */
+const char TFCBF_RUNTIME_GUARD = 0;
+
 const char *tfcbf_status_message(int status)
 {
     switch (status) {

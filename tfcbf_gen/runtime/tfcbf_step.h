@@ -35,6 +35,8 @@ typedef struct tfcbf_agent_config {
     const tfcbf_real *u_min;         /* m entries, -TFCBF_INF where unbounded */
     const tfcbf_real *u_max;         /* m entries, +TFCBF_INF where unbounded */
     const tfcbf_real *deactivation;  /* p entries: term j is active for t <= deactivation[j] */
+    const char *const *guard;        /* link-time guard of the generated functions, which
+                                        points at the runtime's (tfcbf_types.h); unused */
 } tfcbf_agent_config;
 
 /* Work entries tfcbf_step_qp needs for m inputs. */
