@@ -164,11 +164,16 @@ def _test_cache(monkeypatch):
 def _expected_files(name: str) -> set[str]:
     return {f"{name}.h", f"{name}.c", f"{name}_fns.c", f"{name}_fns.h", f"{name}_plant.c",
             f"{name}_plant.h", f"{name}_team.c", f"{name}_team.h", *codegen.RUNTIME_FILES,
-            "CMakeLists.txt", "Makefile", "manifest.json"}
+            "CMakeLists.txt", "Makefile", "manifest.json", "README.md", "example/main.c",
+            "example/Makefile", "example/startup_mps2_an386.c", "example/mps2_an386.ld"}
+
+
+def _files_on_disk(folder: Path) -> list[str]:
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+    return {rel: (folder / rel).read_bytes() for rel in _files_on_disk(folder)}
 
 
 # --------------------------------------------------------------------- contents, bytes
@@ -181,7 +186,7 @@ def test_folder_has_the_documented_files(gen):
                   "tfcbf_qp.h", "tfcbf_types.h", "CMakeLists.txt", "Makefile", "manifest.json"}
     assert documented <= set(gen.files)
     assert set(gen.files) == _expected_files(name)
-    on_disk = sorted(p.name for p in gen.folder.iterdir())
+    on_disk = _files_on_disk(gen.folder)
     assert on_disk == sorted(gen.files), "the folder holds exactly the generated files"
     assert all((gen.folder / f).is_file() for f in on_disk)
     for rel, data in gen.files.items():
@@ -284,7 +289,9 @@ def test_manifest_is_sorted_json_with_relative_paths(gen):
                 f"{where} = {v!r} is an absolute path"
             assert ".." not in Path(v).parts, f"{where} = {v!r} leaves the folder"
     assert doc["files"] == sorted(gen.files)
-    assert all("/" not in f for f in doc["files"])
+    # flat, except the example/ subfolder (relative POSIX paths)
+    assert all("/" not in f or (f.startswith("example/") and f.count("/") == 1)
+               for f in doc["files"])
     assert doc["spec"] == {"name": gen.name, "file": Path(gen.spec.path).name,
                            "sha256": gen.spec.sha256}
     assert doc["casadi_version"] == ca.__version__

@@ -15,6 +15,7 @@ import difflib
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -27,7 +28,8 @@ import casadi as ca
 from . import __version__
 from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design, xbar_map
-from .cfloat import float_clean
+from . import firmware
+from .cfloat import MATH_MACROS, float_clean
 from .errors import TfcbfError
 from .models import dynamics_function
 from .sim import plant_function
@@ -116,11 +118,19 @@ def _sizes(*names: str) -> dict[str, str]:
     return {f"sz_{k.lower()}": size(k) for k in ("ARG", "RES", "IW", "W")}
 
 
+def _blocks(b: AgentBarrier) -> list[tuple[str, int]]:
+    """(neighbour, offset in xbar) for each block of the agent's stacked state."""
+    return list(zip(b.neighbours, b.offsets))
+
+
 def _agent_code(code: AgentCode) -> tuple[str, str]:
     b, prefix = code.barrier, code.prefix
     a = b.agent
     t = a.tuning
-    subs = dict(agent=a.name, prefix=prefix, PREFIX=prefix.upper(), model=a.model.kind,
+    offsets = "".join(f"#define {prefix.upper()}_XBAR_{nb.upper()} {start}   /* {nb} block in "
+                      "xbar */\n" for nb, start in _blocks(b))
+    subs = dict(agent=a.name, prefix=prefix, offsets=offsets, states=", ".join(a.model.states),
+                inputs=", ".join(a.model.inputs), PREFIX=prefix.upper(), model=a.model.kind,
                 neighbours=", ".join(b.neighbours), n=a.model.n, m=a.model.m, nbar=b.nbar,
                 p=b.p, own=b.own.start, nm=a.model.n * a.model.m,
                 input_weight=_reals(a.input_weight), u_min=_reals(a.u_min),
@@ -166,6 +176,7 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
         t = a.tuning
         agents.append({
             "name": a.name, "model": a.model.kind, "n": a.model.n, "m": a.model.m,
+            "states": list(a.model.states), "inputs": list(a.model.inputs),
             "nbar": b.nbar, "neighbours": list(b.neighbours), "own_offset": b.own.start,
             "xbar_map": xbar_map(spec, b.neighbours),
             "step_function": f"{code.prefix}_step", "barrier_function": f"{code.prefix}_barrier",
@@ -223,8 +234,21 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
         files[rt] = _runtime(rt)
     files["Makefile"] = _template("Makefile.in").substitute(name=name).encode()
     files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(name=name).encode()
+    files.update(firmware.integration_files(
+        design, {c.barrier.agent.name: c.delta.value for c in codes},
+        _libm(files[f"{name}_fns.c"], files["tfcbf_step.c"], files["tfcbf_qp.c"])))
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
+
+
+def _libm(*c_texts: bytes) -> list[str]:
+    """The libm functions the controller files call (through the TFCBF_ maths macros)."""
+    macros = {v: k for k, v in MATH_MACROS.items()}
+    used = set()
+    for text in c_texts:
+        used |= {macros[m] for m in re.findall(r"\b(TFCBF_[A-Z0-9]+)\(", text.decode())
+                 if m in macros}
+    return sorted(used)
 
 
 def _is_generated_folder(out: Path) -> bool:
@@ -261,6 +285,7 @@ def write_folder(files: dict[str, bytes], out: Path) -> None:
         os.umask(umask)
         os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a generated folder is ordinary
         for rel, data in files.items():
+            (tmp / rel).parent.mkdir(parents=True, exist_ok=True)  # example/
             (tmp / rel).write_bytes(data)
         if out.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
@@ -282,7 +307,8 @@ def diff_folder(files: dict[str, bytes], out: Path, max_lines: int = 200) -> lis
     """Unified diff between ``out`` on disk and a fresh generation; empty if identical."""
     out = Path(out)
     lines: list[str] = []
-    on_disk = {p.name for p in out.iterdir() if p.is_file()} if out.is_dir() else set()
+    on_disk = ({p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
+               if out.is_dir() else set())
     for rel in sorted(set(files) | on_disk):
         new = files.get(rel)
         path = out / rel

@@ -22,32 +22,77 @@ extern "C" {
 #define PAPER_EXAMPLE_04_DT TFCBF_R(0.005)
 
 /* Agent r1: omnidirectional, V = {r1, r2, r3}. */
-#define PAPER_EXAMPLE_04_R1_N 3          /* own states */
-#define PAPER_EXAMPLE_04_R1_M 3          /* inputs */
-#define PAPER_EXAMPLE_04_R1_NBAR 9       /* stacked states of V */
+#define PAPER_EXAMPLE_04_R1_N 3          /* own states: px, py, theta */
+#define PAPER_EXAMPLE_04_R1_M 3          /* inputs: w1, w2, w3 */
+#define PAPER_EXAMPLE_04_R1_NBAR 9       /* stacked states of V, in the order r1, r2, r3 */
 #define PAPER_EXAMPLE_04_R1_P 3          /* barrier terms */
 #define PAPER_EXAMPLE_04_R1_OWN_OFFSET 0   /* own block in xbar */
+#define PAPER_EXAMPLE_04_R1_XBAR_R1 0   /* r1 block in xbar */
+#define PAPER_EXAMPLE_04_R1_XBAR_R2 3   /* r2 block in xbar */
+#define PAPER_EXAMPLE_04_R1_XBAR_R3 6   /* r3 block in xbar */
 extern const tfcbf_agent_config paper_example_04_r1_config;
+/*
+ * One control step of agent r1: evaluates the barrier H(xbar, t) and the dynamics,
+ * solves the QP and writes the input to hold over the next period.
+ *   xbar  [PAPER_EXAMPLE_04_R1_NBAR] in: the current states of r1, r2, r3 (blocks at the
+ *         PAPER_EXAMPLE_04_R1_XBAR_* offsets), in the spec's units
+ *   t     in: seconds since the start of the task (compute it as k * dt)
+ *   u     [PAPER_EXAMPLE_04_R1_M] out: the input (w1, w2, w3)
+ *   eps   out: the slack of the barrier constraint (0 if it holds without one)
+ *   H     out: the barrier value (+inf once no term is active)
+ * Returns a tfcbf_status: 0 solved, 1 no task term active (u = box point closest to 0),
+ * < 0 error (README.md says which outputs are written).  Reentrant; stack only.
+ */
 int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H);
 
 /* Agent r2: omnidirectional, V = {r1, r2, r3}. */
-#define PAPER_EXAMPLE_04_R2_N 3          /* own states */
-#define PAPER_EXAMPLE_04_R2_M 3          /* inputs */
-#define PAPER_EXAMPLE_04_R2_NBAR 9       /* stacked states of V */
+#define PAPER_EXAMPLE_04_R2_N 3          /* own states: px, py, theta */
+#define PAPER_EXAMPLE_04_R2_M 3          /* inputs: w1, w2, w3 */
+#define PAPER_EXAMPLE_04_R2_NBAR 9       /* stacked states of V, in the order r1, r2, r3 */
 #define PAPER_EXAMPLE_04_R2_P 3          /* barrier terms */
 #define PAPER_EXAMPLE_04_R2_OWN_OFFSET 3   /* own block in xbar */
+#define PAPER_EXAMPLE_04_R2_XBAR_R1 0   /* r1 block in xbar */
+#define PAPER_EXAMPLE_04_R2_XBAR_R2 3   /* r2 block in xbar */
+#define PAPER_EXAMPLE_04_R2_XBAR_R3 6   /* r3 block in xbar */
 extern const tfcbf_agent_config paper_example_04_r2_config;
+/*
+ * One control step of agent r2: evaluates the barrier H(xbar, t) and the dynamics,
+ * solves the QP and writes the input to hold over the next period.
+ *   xbar  [PAPER_EXAMPLE_04_R2_NBAR] in: the current states of r1, r2, r3 (blocks at the
+ *         PAPER_EXAMPLE_04_R2_XBAR_* offsets), in the spec's units
+ *   t     in: seconds since the start of the task (compute it as k * dt)
+ *   u     [PAPER_EXAMPLE_04_R2_M] out: the input (w1, w2, w3)
+ *   eps   out: the slack of the barrier constraint (0 if it holds without one)
+ *   H     out: the barrier value (+inf once no term is active)
+ * Returns a tfcbf_status: 0 solved, 1 no task term active (u = box point closest to 0),
+ * < 0 error (README.md says which outputs are written).  Reentrant; stack only.
+ */
 int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H);
 
 /* Agent r3: omnidirectional, V = {r1, r2, r3}. */
-#define PAPER_EXAMPLE_04_R3_N 3          /* own states */
-#define PAPER_EXAMPLE_04_R3_M 3          /* inputs */
-#define PAPER_EXAMPLE_04_R3_NBAR 9       /* stacked states of V */
+#define PAPER_EXAMPLE_04_R3_N 3          /* own states: px, py, theta */
+#define PAPER_EXAMPLE_04_R3_M 3          /* inputs: w1, w2, w3 */
+#define PAPER_EXAMPLE_04_R3_NBAR 9       /* stacked states of V, in the order r1, r2, r3 */
 #define PAPER_EXAMPLE_04_R3_P 3          /* barrier terms */
 #define PAPER_EXAMPLE_04_R3_OWN_OFFSET 6   /* own block in xbar */
+#define PAPER_EXAMPLE_04_R3_XBAR_R1 0   /* r1 block in xbar */
+#define PAPER_EXAMPLE_04_R3_XBAR_R2 3   /* r2 block in xbar */
+#define PAPER_EXAMPLE_04_R3_XBAR_R3 6   /* r3 block in xbar */
 extern const tfcbf_agent_config paper_example_04_r3_config;
+/*
+ * One control step of agent r3: evaluates the barrier H(xbar, t) and the dynamics,
+ * solves the QP and writes the input to hold over the next period.
+ *   xbar  [PAPER_EXAMPLE_04_R3_NBAR] in: the current states of r1, r2, r3 (blocks at the
+ *         PAPER_EXAMPLE_04_R3_XBAR_* offsets), in the spec's units
+ *   t     in: seconds since the start of the task (compute it as k * dt)
+ *   u     [PAPER_EXAMPLE_04_R3_M] out: the input (w1, w2, w3)
+ *   eps   out: the slack of the barrier constraint (0 if it holds without one)
+ *   H     out: the barrier value (+inf once no term is active)
+ * Returns a tfcbf_status: 0 solved, 1 no task term active (u = box point closest to 0),
+ * < 0 error (README.md says which outputs are written).  Reentrant; stack only.
+ */
 int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H);
 
