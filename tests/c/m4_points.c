@@ -65,7 +65,7 @@ static uint32_t high_water(uint32_t sp)
 int main(void)
 {
     const tfcbf_team *team = &TFCBF_TEAM;
-    int k, i, j;
+    int k, j;
 #ifdef M4_MEASURE
     double per_tick;
     uint32_t base;
@@ -95,6 +95,7 @@ int main(void)
             worst = n > worst ? n : worst;
             (void)status;
 #else
+            int i;
             for (i = 0; i < a->m; ++i) {
                 u[i] = TFCBF_R(0.0);
             }

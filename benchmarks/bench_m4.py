@@ -1,0 +1,153 @@
+#!/usr/bin/env python3
+"""The paper example's controllers on an emulated Cortex-M4F (QEMU mps2-an386), float and
+double: instructions per step, stack, flash and RAM per controller.
+
+    python3 benchmarks/bench_m4.py [--json out.json] [--build DIR]
+
+* instructions: tests/c/m4_points.c built with -DM4_MEASURE runs each agent's step on 61
+  points of the Python closed loop (every 300th period) under `qemu-system-arm -icount
+  shift=0`, where SysTick advances once per fixed number of executed instructions; the
+  program calibrates the ratio on a loop of known length.  QEMU is not cycle accurate:
+  these are instructions, not cycles.
+* stack: the high-water mark of the step calls (stack painted before them), and the step's
+  own frame from -fstack-usage;
+* flash / RAM: arm-none-eabi-size of a program that calls one agent's step (or all three)
+  minus the same program without the call, -O2 -ffunction-sections -fdata-sections
+  -Wl,--gc-sections (libm functions included).
+
+Needs arm-none-eabi-gcc, newlib and qemu-system-arm.  Prints one table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+for p in (ROOT, ROOT / "tests"):
+    if str(p) not in sys.path:
+        sys.path.insert(0, str(p))
+
+import cbuild  # noqa: E402
+import m4run  # noqa: E402
+from tfcbf_gen import api  # noqa: E402
+from tfcbf_gen.firmware import M4_FLAGS, M4_LINK  # noqa: E402
+
+FOLDER = ROOT / "generated" / "paper_example"
+NAME = "paper_example"
+EVERY = 300
+
+CALL = """#include "{n}.h"
+volatile tfcbf_real sink;
+volatile tfcbf_real in = TFCBF_R(0.5);
+int main(void)
+{{
+    tfcbf_real x[9], u[3], e, H;
+    int i;
+    for (i = 0; i < 9; ++i) x[i] = in * (tfcbf_real)i;
+{calls}    return 0;
+}}
+"""
+
+
+def _size(elf: Path) -> tuple[int, int]:
+    """(flash, RAM) = (text + data, data + bss) of an ELF."""
+    out = cbuild.run([cbuild.find_tool("arm-none-eabi-size"), elf]).stdout.splitlines()[1]
+    text, data, bss = (int(v) for v in out.split()[:3])
+    return text + data, data + bss
+
+
+def _link(build: Path, tag: str, agents: list[str], real: str) -> tuple[int, int]:
+    calls = "".join(f"    sink = (tfcbf_real){NAME}_{a}_step(x, in, u, &e, &H) + u[0];\n"
+                    for a in agents)
+    src = build / f"size_{tag}_{real}.c"
+    src.write_text(CALL.format(n=NAME, calls=calls))
+    elf = build / f"size_{tag}_{real}.elf"
+    files = [FOLDER / f for f in (f"{NAME}.c", f"{NAME}_fns.c", "tfcbf_step.c", "tfcbf_qp.c",
+                                  "tfcbf_status.c")]
+    defs = ["-DTFCBF_REAL_FLOAT"] if real == "float" else []
+    cbuild.run([cbuild.find_tool("arm-none-eabi-gcc"), "-O2", "-std=c99", "-ffp-contract=off",
+                *M4_FLAGS, *defs, "-ffunction-sections", "-fdata-sections", f"-I{FOLDER}",
+                src, *files, FOLDER / "example" / "startup_mps2_an386.c",
+                "-T", FOLDER / "example" / "mps2_an386.ld", *M4_LINK, "-o", elf, "-lm"])
+    return _size(elf)
+
+
+def _frames(build: Path, real: str) -> dict[str, int]:
+    """-fstack-usage frame of each step function (bytes)."""
+    defs = ["-DTFCBF_REAL_FLOAT"] if real == "float" else []
+    obj = build / f"ctl_{real}.o"
+    cbuild.run([cbuild.find_tool("arm-none-eabi-gcc"), "-O2", "-std=c99", "-ffp-contract=off",
+                *M4_FLAGS, *defs, "-fstack-usage", f"-I{FOLDER}", "-c", FOLDER / f"{NAME}.c",
+                "-o", obj])
+    su = obj.with_suffix(".su").read_text()
+    return {m.group(1): int(m.group(2))
+            for m in re.finditer(rf":{NAME}_(\w+)_step\s+(\d+)", su)}
+
+
+def measure(build: Path) -> dict:
+    build.mkdir(parents=True, exist_ok=True)
+    design = api.build(ROOT / "specs" / "paper_example.toml")
+    man = json.loads((FOLDER / "manifest.json").read_text())
+    traj = api.simulate(design, delta={a["name"]: a["delta"] for a in man["agents"]})
+    header = m4run.write_points_header(build / "points.h", design,
+                                       m4run.record_points(design, traj, EVERY))
+    agents = [b.agent.name for b in design.agents]
+    result = {}
+    for real in ("float", "double"):
+        exe = m4run.build(FOLDER, NAME, header, build / f"measure_{real}.elf", target="m4",
+                          real=real, measure=True)
+        lines = [ln.split() for ln in m4run.run(exe, "m4", icount=True).splitlines()
+                 if ln.startswith("measure ")]
+        base = _link(build, "none", [], real)
+        frames = _frames(build, real)
+        rows = {}
+        for f in lines:
+            a = f[1]
+            flash, ram = _link(build, a, [a], real)
+            rows[a] = {"calls": int(f[2]), "instructions_mean": float(f[3]),
+                       "instructions_max": float(f[4]), "stack_high_water": int(f[5]),
+                       "step_frame": frames[a], "flash": flash - base[0],
+                       "static_ram": ram - base[1]}
+        allf, allr = _link(build, "all", agents, real)
+        result[real] = {"agents": rows, "flash_all": allf - base[0],
+                        "static_ram_all": allr - base[1]}
+    return result
+
+
+def table(r: dict) -> str:
+    out = ["| build | agent | instructions/step mean (max) | stack high-water (step frame) "
+           "| flash | static RAM |", "|---|---|---|---|---|---|"]
+    for real in ("float", "double"):
+        for a, v in r[real]["agents"].items():
+            out.append(f"| {real} | {a} | {v['instructions_mean']:,.0f} "
+                       f"({v['instructions_max']:,.0f}) | {v['stack_high_water']} B "
+                       f"({v['step_frame']} B) | {v['flash'] / 1024:.1f} KB | "
+                       f"{v['static_ram']} B |")
+        out.append(f"| {real} | all three | | | {r[real]['flash_all'] / 1024:.1f} KB | "
+                   f"{r[real]['static_ram_all']} B |")
+    return "\n".join(out)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", type=Path)
+    ap.add_argument("--build", type=Path, default=ROOT / "benchmarks" / "build" / "m4")
+    args = ap.parse_args()
+    r = measure(args.build)
+    print(table(r))
+    f = r["float"]
+    print(f"\ntargets (float32): r1 mean {f['agents']['r1']['instructions_mean']:,.0f} <= 3,000 "
+          f"instructions; worst stack {max(v['stack_high_water'] for v in f['agents'].values())}"
+          f" B <= 400 B; all three {f['flash_all'] / 1024:.1f} KB <= 16 KB of flash")
+    if args.json:
+        args.json.write_text(json.dumps(r, indent=2, sort_keys=True) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
