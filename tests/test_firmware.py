@@ -30,6 +30,7 @@ import pytest
 import cbuild
 import m4run
 from tfcbf_gen import api, codegen
+from tfcbf_gen.c_harness import harness_dir
 from tfcbf_gen.cfloat import FloatCleanError, float_clean, remaining_double
 from tfcbf_gen.firmware import M4_FLAGS
 from tfcbf_gen.models import dynamics_function
@@ -407,7 +408,7 @@ TOL_ROBUSTNESS_F32, TOL_MIN_H_F32 = 1e-3, 1e-3
 
 def test_float32_closed_loop_follows_the_double_one(tmp_path):
     spec = load_spec(ROOT / "specs" / "paper_example.toml")
-    hdir = api.harness_dir()
+    hdir = harness_dir()
     runs = {}
     for real, cflags in (("double", "-O2"), ("float", "-O2 -DTFCBF_REAL_FLOAT")):
         build = tmp_path / real
