@@ -400,10 +400,11 @@ def test_the_example_runs_on_host_and_m4_from_its_makefile(tmp_path):
 # ------------------------------------------------------------------ the float32 closed loop
 
 # Task robustness (a distance, m) and min H of the float32 C loop vs the double one: the
-# loops separate by float rounding of the states (~1e-7 relative per period) amplified by
-# the switching of the smooth min; 1e-3 m / 1e-3 are far below the margins the specs plan
-# (their robustness is O(0.1) m) and far above what the double loops differ by (0).
-TOL_ROBUSTNESS_F32, TOL_MIN_H_F32 = 1e-3, 1e-3
+# loops separate by float rounding (~6e-8 relative per operation; the inputs differ by up to
+# 4e-3 rad/s along the run), observed 1.3e-7..9.7e-7 for the robustness and 1.1e-7..8.2e-7
+# for min H; 1e-4 leaves two orders of margin and stays far below the task margins (the
+# robustness is 0.77..2.3 m).
+TOL_ROBUSTNESS_F32, TOL_MIN_H_F32 = 1e-4, 1e-4
 
 
 def test_float32_closed_loop_follows_the_double_one(tmp_path):
