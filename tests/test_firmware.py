@@ -80,10 +80,13 @@ def _nm(cc: str) -> str:
 
 @pytest.fixture(scope="module")
 def folders(tmp_path_factory):
-    """Every spec's folder, freshly generated with its own deltas (cached estimates)."""
+    """Every spec's folder, freshly generated with its own deltas (cached estimates), and the
+    tests' small team (a custom model with sin/cos and a drift, fixed deltas)."""
     out = {}
     root = tmp_path_factory.mktemp("fw")
-    for spec in SPECS:
+    small = root / "small_team.toml"
+    small.write_text(cbuild.small_team_spec("small_team"))
+    for spec in [*SPECS, small]:
         design = api.build(spec)
         deltas = api.deltas(design)
         files = codegen.generate_files(design, deltas)
@@ -382,6 +385,9 @@ def test_the_example_runs_on_host_and_m4_from_its_makefile(tmp_path):
         outs["m4", real] = subprocess.run(["make", "-s", "run-m4", *args], cwd=ex,
                                           capture_output=True, text=True, check=True,
                                           timeout=120).stdout
+    resources = cbuild.run(["make", "-s", "resources", "REAL=float"], cwd=ex).stdout
+    assert re.search(r"paper_example_r1_step\s+\d+\s+static", resources)
+    assert re.search(r"text\s+data\s+bss", resources)
     for key, text in outs.items():
         lines = text.splitlines()
         assert len(lines) == 15, key  # 3 agents x (4 recorded states + 1 inactive)

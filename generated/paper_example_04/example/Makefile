@@ -3,6 +3,8 @@
 #   make host REAL=float   -> example_host_float
 #   make m4 [REAL=float]   -> example_m4[_float].elf (arm-none-eabi-gcc, Cortex-M4F)
 #   make run-m4 [REAL=float]  runs it under qemu-system-arm (mps2-an386, semihosting)
+#   make resources [REAL=float]  M4 stack frames (-fstack-usage) of the controller files and
+#                          the size of the linked example (flash = text + data)
 # The controller sources are the folder's own (..); nothing else is needed.
 CC ?= cc
 ARM_CC ?= arm-none-eabi-gcc
@@ -30,7 +32,18 @@ example_m4$(SUFFIX).elf: $(SRC) startup_mps2_an386.c mps2_an386.ld $(wildcard ..
 run-m4: example_m4$(SUFFIX).elf
 	qemu-system-arm -M mps2-an386 -nographic -semihosting-config enable=on,target=native -kernel $<
 
+CONTROLLER = ../paper_example_04.c ../paper_example_04_fns.c ../tfcbf_step.c ../tfcbf_qp.c ../tfcbf_status.c
+resources: example_m4$(SUFFIX).elf
+	@for f in $(CONTROLLER); do \
+	  $(ARM_CC) $(CFLAGS) $(STD) $(M4) $(DEFS) -fstack-usage -I.. -c $$f \
+	      -o su_$$(basename $$f .c).o || exit 1; \
+	done
+	@echo "stack frames (bytes; a step uses its own frame plus its deepest callee chain):"
+	@cat su_*.su | sed 's|^.*:||'
+	@rm -f su_*.o su_*.su
+	@arm-none-eabi-size $<
+
 clean:
 	rm -f example_host example_host_float example_m4.elf example_m4_float.elf
 
-.PHONY: host m4 run-m4 clean
+.PHONY: host m4 run-m4 resources clean
