@@ -121,8 +121,7 @@ def runtime_sources(*names: str) -> list[Path]:
 # Flags of the generated folders (the Makefile's STRICT and CASADI_FLAGS, plus -Werror).
 STRICT_FLAGS = ["-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion",
                 "-Wshadow"]
-CASADI_FLAGS = ["-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Wno-unused-parameter",
-                "-Werror"]
+CASADI_FLAGS = ["-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Werror"]
 
 
 def require_compiler(name: str) -> str:

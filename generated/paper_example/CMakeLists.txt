@@ -7,8 +7,9 @@ project(paper_example C)
 # which breaks the bit-for-bit agreement with the Python reference; see tfcbf_qp.h).
 # -ffp-contract=off likewise keeps every compiler (clang contracts by default) from fusing.
 set(TFCBF_STRICT_FLAGS -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion -Wshadow)
-# CasADi-generated files: unused-parameter and conversion warnings are CasADi's style.
-set(TFCBF_CASADI_FLAGS -ffp-contract=off -Wall -Wextra -Wno-unused-parameter)
+# CasADi-generated files (-Wall -Wextra -Wpedantic clean after the generator's rewrite;
+# their implicit int/real conversions are CasADi's style).
+set(TFCBF_CASADI_FLAGS -ffp-contract=off -Wall -Wextra -Wpedantic)
 
 add_library(paper_example_controller STATIC
     paper_example.c tfcbf_step.c tfcbf_qp.c tfcbf_status.c paper_example_fns.c)

@@ -7,8 +7,9 @@ CFLAGS ?= -O2
 # -ffp-contract=off: no fused multiply-add, so the C computes exactly what the Python
 # reference computes (bit-for-bit closed-loop parity; clang contracts by default).
 STRICT = -std=c99 -ffp-contract=off -Wall -Wextra -Wpedantic -Wconversion -Wshadow
-# CasADi-generated files: unused-parameter and conversion warnings are CasADi's style.
-CASADI_FLAGS = -std=c99 -ffp-contract=off -Wall -Wextra -Wno-unused-parameter
+# CasADi-generated files (float-clean and -Wall -Wextra -Wpedantic clean after the
+# generator's rewrite; their implicit int/real conversions are CasADi's style).
+CASADI_FLAGS = -std=c99 -ffp-contract=off -Wall -Wextra -Wpedantic
 
 CONTROLLER = paper_example.o tfcbf_step.o tfcbf_qp.o tfcbf_status.o
 FNS = paper_example_fns.o
