@@ -60,8 +60,8 @@ def write_points_header(path: Path, design: Design, points) -> Path:
             xs.append(list(xbar) + [0.0] * (nbar - len(xbar)))
         starts.append(len(ts))
 
-    def lit(v):
-        return f"TFCBF_R({codegen.c_real(v)})"
+    def lit(v):  # below 1e-30 as 0: float cannot hold it, and the literal would warn
+        return f"TFCBF_R({codegen.c_real(0.0 if abs(v) < 1e-30 else v)})"
     text = (f"#define POINTS_MAX_NBAR {nbar}\n#define POINTS_MAX_M {m}\n"
             f"static const int points_start[{len(starts)}] = {{{', '.join(map(str, starts))}}};\n"
             f"static const tfcbf_real points_t[{len(ts)}] = {{{', '.join(map(lit, ts))}}};\n"

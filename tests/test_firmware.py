@@ -436,3 +436,27 @@ def test_float32_closed_loop_follows_the_double_one(tmp_path):
         assert abs(np.min(hd[fin]) - np.min(hf[fin])) <= TOL_MIN_H_F32, a.name
     xd, xf = np.asarray(runs["double"].data), np.asarray(runs["float"].data)
     assert not np.array_equal(xd, xf), "the float loop is a different computation"
+
+
+def test_the_example_states_are_those_of_the_python_closed_loop():
+    """example/main.c's states are the Python closed loop's at t = 0, 0.5, 1, 1.5 s (plus one
+    inactive call after the last deactivation, on the last state)."""
+    from tfcbf_gen.barrier import xbar_map
+    from tfcbf_gen.firmware import record_samples
+    design = api.build(ROOT / "specs" / "paper_example.toml")
+    man = json.loads((PAPER / "manifest.json").read_text())
+    delta = {a["name"]: a["delta"] for a in man["agents"]}
+    samples = record_samples(design, delta)
+    traj = api.simulate(design, delta=delta)
+    x = np.concatenate([traj.x[a.name] for a in design.spec.agents], axis=1)
+    for b in design.agents:
+        rows = samples[b.agent.name]
+        assert [s.t for s in rows] == [0.0, 0.5, 1.0, 1.5, 91.0]
+        for s in rows[:-1]:
+            i = round(s.t / design.spec.dt)
+            assert s.t == traj.t[i]
+            assert list(s.xbar) == x[i, xbar_map(design.spec, b.neighbours)].tolist()
+    main = (PAPER / "example" / "main.c").read_text()
+    s = samples["r1"][1]
+    assert "{" + ", ".join(f"TFCBF_R({codegen.c_real(v if abs(v) >= 1e-30 else 0.0)})"
+                           for v in s.xbar) + "}" in main

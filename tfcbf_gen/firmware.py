@@ -82,14 +82,19 @@ def record_samples(design: Design, deltas: dict[str, float]) -> dict[str, list[S
     return out
 
 
+# Recorded values below this magnitude are written as 0 in the example: float cannot hold
+# them (its smallest normal is 1.2e-38) and a literal that underflows is a compiler warning.
+EXAMPLE_TINY = 1e-30
+
+
 def _c_real(v: float) -> str:
     from .codegen import c_real
-    lit = c_real(v)
+    lit = c_real(0.0 if abs(v) < EXAMPLE_TINY else v)
     return lit if "INF" in lit else f"TFCBF_R({lit})"
 
 
 def example_main(design: Design, samples: dict[str, list[Sample]]) -> str:
-    """Text of ``example/main.c``."""
+    """Text of ``example/main.c`` (recorded values below EXAMPLE_TINY in magnitude as 0)."""
     name = design.spec.name
     data, calls = [], []
     for b in design.agents:

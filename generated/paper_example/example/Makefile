@@ -8,6 +8,7 @@
 # The controller sources are the folder's own (..); nothing else is needed.
 CC ?= cc
 ARM_CC ?= arm-none-eabi-gcc
+ARM_SIZE ?= arm-none-eabi-size
 QEMU ?= qemu-system-arm
 CFLAGS ?= -O2
 STD = -std=c99 -ffp-contract=off -Wall -Wextra -Wpedantic
@@ -41,7 +42,7 @@ resources: example_m4$(SUFFIX).elf
 	@echo "stack frames (bytes; a step uses its own frame plus its deepest callee chain):"
 	@cat su_*.su | sed 's|^.*:||'
 	@rm -f su_*.o su_*.su
-	@arm-none-eabi-size $<
+	@$(ARM_SIZE) $<
 
 clean:
 	rm -f example_host example_host_float example_m4.elf example_m4_float.elf
