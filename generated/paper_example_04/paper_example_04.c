@@ -7,6 +7,13 @@
 #include "paper_example_04_fns.h"
 #include "tfcbf_step.h"
 
+/* A function the compiler must not inline (its frame must not join the caller's). */
+#if defined(__GNUC__) || defined(__clang__)
+#define TFCBF_NOINLINE __attribute__((noinline))
+#else
+#define TFCBF_NOINLINE
+#endif
+
 /* ---- agent r1 ------------------------------------------------------------------- */
 
 static const tfcbf_real paper_example_04_r1_input_weight[3] = {TFCBF_R(1.0), TFCBF_R(1.0), TFCBF_R(1.0)};
@@ -32,28 +39,60 @@ const tfcbf_agent_config paper_example_04_r1_config = {
     .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
-                   tfcbf_real *H)
+/* Step C (the mask of active terms) and the CasADi evaluations, in a frame of their own
+ * that is released before the QP runs: the step's worst-case stack is then its own frame
+ * plus the larger of this chain and the QP's, not their sum.  Returns TFCBF_OK,
+ * TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
+static TFCBF_NOINLINE int paper_example_04_r1_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
+                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dx[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real dH_dt;
-    tfcbf_real f[3];
-    tfcbf_real g[9];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_W, 1))];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int iw[TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_IW, 1))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_ARG, 1))];
     tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_RES, 1))];
+    if (tfcbf_mask(3, paper_example_04_r1_deactivation, t, mask) == 0) {
+        return TFCBF_INACTIVE;
+    }
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = H;
+    res[1] = dH_dx;
+    res[2] = dH_dxbar;
+    res[3] = dH_dt;
+    if (paper_example_04_r1_barrier(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    arg[0] = xbar + 0;
+    res[0] = f;
+    res[1] = g;
+    if (paper_example_04_r1_dyn(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    return TFCBF_OK;
+}
+
+int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int i;
+    int st;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    if (tfcbf_mask(3, paper_example_04_r1_deactivation, t, mask) == 0) {
+    st = paper_example_04_r1_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (st == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
             u[i] = paper_example_04_r1_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r1_u_min[i]
@@ -63,21 +102,8 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
-    arg[0] = xbar;
-    arg[1] = &t;
-    arg[2] = mask;
-    res[0] = H;
-    res[1] = dH_dx;
-    res[2] = dH_dxbar;
-    res[3] = &dH_dt;
-    if (paper_example_04_r1_barrier(arg, res, iw, w, 0) != 0) {
-        return TFCBF_ERR_EVAL;
-    }
-    arg[0] = xbar + 0;
-    res[0] = f;
-    res[1] = g;
-    if (paper_example_04_r1_dyn(arg, res, iw, w, 0) != 0) {
-        return TFCBF_ERR_EVAL;
+    if (st != TFCBF_OK) {
+        return st;
     }
     return tfcbf_step_qp(&paper_example_04_r1_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
 }
@@ -107,28 +133,60 @@ const tfcbf_agent_config paper_example_04_r2_config = {
     .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
-                   tfcbf_real *H)
+/* Step C (the mask of active terms) and the CasADi evaluations, in a frame of their own
+ * that is released before the QP runs: the step's worst-case stack is then its own frame
+ * plus the larger of this chain and the QP's, not their sum.  Returns TFCBF_OK,
+ * TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
+static TFCBF_NOINLINE int paper_example_04_r2_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
+                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dx[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real dH_dt;
-    tfcbf_real f[3];
-    tfcbf_real g[9];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_W, 1))];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int iw[TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_IW, 1))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_ARG, 1))];
     tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_RES, 1))];
+    if (tfcbf_mask(3, paper_example_04_r2_deactivation, t, mask) == 0) {
+        return TFCBF_INACTIVE;
+    }
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = H;
+    res[1] = dH_dx;
+    res[2] = dH_dxbar;
+    res[3] = dH_dt;
+    if (paper_example_04_r2_barrier(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    arg[0] = xbar + 3;
+    res[0] = f;
+    res[1] = g;
+    if (paper_example_04_r2_dyn(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    return TFCBF_OK;
+}
+
+int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int i;
+    int st;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    if (tfcbf_mask(3, paper_example_04_r2_deactivation, t, mask) == 0) {
+    st = paper_example_04_r2_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (st == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
             u[i] = paper_example_04_r2_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r2_u_min[i]
@@ -138,21 +196,8 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
-    arg[0] = xbar;
-    arg[1] = &t;
-    arg[2] = mask;
-    res[0] = H;
-    res[1] = dH_dx;
-    res[2] = dH_dxbar;
-    res[3] = &dH_dt;
-    if (paper_example_04_r2_barrier(arg, res, iw, w, 0) != 0) {
-        return TFCBF_ERR_EVAL;
-    }
-    arg[0] = xbar + 3;
-    res[0] = f;
-    res[1] = g;
-    if (paper_example_04_r2_dyn(arg, res, iw, w, 0) != 0) {
-        return TFCBF_ERR_EVAL;
+    if (st != TFCBF_OK) {
+        return st;
     }
     return tfcbf_step_qp(&paper_example_04_r2_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
 }
@@ -182,28 +227,60 @@ const tfcbf_agent_config paper_example_04_r3_config = {
     .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
-                   tfcbf_real *H)
+/* Step C (the mask of active terms) and the CasADi evaluations, in a frame of their own
+ * that is released before the QP runs: the step's worst-case stack is then its own frame
+ * plus the larger of this chain and the QP's, not their sum.  Returns TFCBF_OK,
+ * TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
+static TFCBF_NOINLINE int paper_example_04_r3_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
+                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dx[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real dH_dt;
-    tfcbf_real f[3];
-    tfcbf_real g[9];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_W, 1))];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int iw[TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_IW, 1))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_ARG, 1))];
     tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_RES, 1))];
+    if (tfcbf_mask(3, paper_example_04_r3_deactivation, t, mask) == 0) {
+        return TFCBF_INACTIVE;
+    }
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = H;
+    res[1] = dH_dx;
+    res[2] = dH_dxbar;
+    res[3] = dH_dt;
+    if (paper_example_04_r3_barrier(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    arg[0] = xbar + 6;
+    res[0] = f;
+    res[1] = g;
+    if (paper_example_04_r3_dyn(arg, res, iw, w, 0) != 0) {
+        return TFCBF_ERR_EVAL;
+    }
+    return TFCBF_OK;
+}
+
+int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int i;
+    int st;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    if (tfcbf_mask(3, paper_example_04_r3_deactivation, t, mask) == 0) {
+    st = paper_example_04_r3_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (st == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
             u[i] = paper_example_04_r3_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r3_u_min[i]
@@ -213,21 +290,8 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
-    arg[0] = xbar;
-    arg[1] = &t;
-    arg[2] = mask;
-    res[0] = H;
-    res[1] = dH_dx;
-    res[2] = dH_dxbar;
-    res[3] = &dH_dt;
-    if (paper_example_04_r3_barrier(arg, res, iw, w, 0) != 0) {
-        return TFCBF_ERR_EVAL;
-    }
-    arg[0] = xbar + 6;
-    res[0] = f;
-    res[1] = g;
-    if (paper_example_04_r3_dyn(arg, res, iw, w, 0) != 0) {
-        return TFCBF_ERR_EVAL;
+    if (st != TFCBF_OK) {
+        return st;
     }
     return tfcbf_step_qp(&paper_example_04_r3_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
 }
