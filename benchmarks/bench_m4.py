@@ -5,7 +5,7 @@ double: instructions per step, stack, flash and RAM per controller.
     python3 benchmarks/bench_m4.py [--json out.json] [--build DIR]
 
 * instructions: tests/c/m4_points.c built with -DM4_MEASURE runs each agent's step on 61
-  points of the Python closed loop (every 300th period) under `qemu-system-arm -icount
+  points of the Python closed loop (t = 0 and every steps/60-th period) under `qemu-system-arm -icount
   shift=0`, where SysTick advances once per fixed number of executed instructions; the
   program calibrates the ratio on a loop of known length.  QEMU is not cycle accurate:
   these are instructions, not cycles.
@@ -39,7 +39,7 @@ from tfcbf_gen.firmware import M4_FLAGS, M4_LINK  # noqa: E402
 
 FOLDER = ROOT / "generated" / "paper_example"
 NAME = "paper_example"
-EVERY = 300
+N_POINTS = 60  # points per agent: every steps/60-th period, and t = 0
 
 CALL = """#include "{n}.h"
 volatile tfcbf_real sink;
@@ -95,7 +95,8 @@ def measure(build: Path) -> dict:
     man = json.loads((FOLDER / "manifest.json").read_text())
     traj = api.simulate(design, delta={a["name"]: a["delta"] for a in man["agents"]})
     header = m4run.write_points_header(build / "points.h", design,
-                                       m4run.record_points(design, traj, EVERY))
+                                       m4run.record_points(design, traj,
+                                                           design.spec.steps // N_POINTS))
     agents = [b.agent.name for b in design.agents]
     result = {}
     for real in ("float", "double"):

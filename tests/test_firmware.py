@@ -63,7 +63,7 @@ DOUBLE_LIBM = set(("acos acosh asin asinh atan atan2 atanh cbrt ceil copysign "
 # relative.  Input scale: max |u| over the agent's recorded points (at least 1).
 TOL_U_DOUBLE, TOL_U_FLOAT = 1e-9, 2e-3
 TOL_H_DOUBLE, TOL_H_FLOAT = 1e-12, 1e-5
-POINT_EVERY = 300  # every 300th period of the 18000: 61 points per agent
+N_POINTS = 60  # points per agent (every steps/60-th period of the run, and t = 0)
 
 
 def _tool(name: str) -> str:
@@ -304,8 +304,17 @@ def test_two_controllers_share_one_runtime(folders, tmp_path):
 
 
 def test_work_arrays_come_from_casadis_sz_macros():
+    """Every work array of a step is sized by CasADi's own <fn>_SZ_* macros (whose values
+    are what the generated C needs), not by a number from Function.sz_w()."""
     text = (PAPER / "paper_example.c").read_text()
-    assert "w[TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_W, 1))]" in text
+    decls = re.findall(r"^\s+(?:const )?(?:tfcbf_real|int) \*?(w|iw|arg|res)\[([^\]]*)\];", text,
+                       re.M)
+    assert len(decls) >= 4 * 3, decls
+    for var, size in decls:
+        kind = {"w": "W", "iw": "IW", "arg": "ARG", "res": "RES"}[var]
+        assert re.fullmatch(r"[\w(), ]+", size) and not re.fullmatch(r"\d+", size), size
+        for fn in ("barrier", "dyn", "curv"):
+            assert f"_{fn}_SZ_{kind}" in size, (var, size)
     header = (PAPER / "paper_example_fns.h").read_text()
     assert "#define paper_example_r1_barrier_SZ_W 0" in header
 
@@ -337,7 +346,8 @@ def m4_points(tmp_path_factory):
     traj = api.simulate(design, delta={a["name"]: a["delta"] for a in man["agents"]})
     out = tmp_path_factory.mktemp("m4")
     header = m4run.write_points_header(out / "points.h", design,
-                                       m4run.record_points(design, traj, POINT_EVERY))
+                                       m4run.record_points(design, traj,
+                                                           design.spec.steps // N_POINTS))
     res = {}
     for target in ("host", "m4"):
         for real in ("double", "float"):
@@ -350,7 +360,7 @@ def m4_points(tmp_path_factory):
 def test_m4_steps_match_the_host(m4_points):
     design, res = m4_points
     host = res["host", "double"]
-    assert len(host) == len(design.agents) * (18000 // POINT_EVERY + 1)
+    assert len(host) == len(design.agents) * (N_POINTS + 1)
     assert {c.status for c in host} == {0}
     for key, tol_u, tol_h in ((("m4", "double"), TOL_U_DOUBLE, TOL_H_DOUBLE),
                               (("m4", "float"), TOL_U_FLOAT, TOL_H_FLOAT),

@@ -36,23 +36,27 @@ const tfcbf_agent_config paper_example_04_r1_config = {
     .u_min = paper_example_04_r1_u_min,
     .u_max = paper_example_04_r1_u_max,
     .deactivation = paper_example_04_r1_deactivation,
+    .sampled = 1,
+    .dt = TFCBF_R(0.01),
+    .theta = TFCBF_R(0.5),
     .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-/* Step C (the mask of active terms) and the CasADi evaluations, in a frame of their own
- * that is released before the QP runs: the step's worst-case stack is then its own frame
- * plus the larger of this chain and the QP's, not their sum.  Returns TFCBF_OK,
- * TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
+/* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
+ * dynamics, in a frame of their own that is released before the QP runs: the step's
+ * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
+ * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
+ * TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_04_r1_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
                                          tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
                                          tfcbf_real *g)
 {
     tfcbf_real mask[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_W, 1))];
-    int iw[TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_IW, 1))];
-    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_ARG, 1))];
-    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_RES, 1))];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_RES, 1)))];
     if (tfcbf_mask(3, paper_example_04_r1_deactivation, t, mask) == 0) {
         return TFCBF_INACTIVE;
     }
@@ -75,6 +79,24 @@ static TFCBF_NOINLINE int paper_example_04_r1_eval(const tfcbf_real *xbar, tfcbf
     return TFCBF_OK;
 }
 
+/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
+ * mask of Step C recomputed: the same values as in _eval). */
+static TFCBF_NOINLINE int paper_example_04_r1_curvature(const tfcbf_real *xbar, tfcbf_real t,
+                                              tfcbf_real *L)
+{
+    tfcbf_real mask[3];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_RES, 1)))];
+    (void)tfcbf_mask(3, paper_example_04_r1_deactivation, t, mask);
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = L;
+    return paper_example_04_r1_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
+}
+
 int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
@@ -83,16 +105,19 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real f[3];
     tfcbf_real g[9];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
     int i;
-    int st;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    st = paper_example_04_r1_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
-    if (st == TFCBF_INACTIVE) {
+    i = paper_example_04_r1_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (i == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
             u[i] = paper_example_04_r1_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r1_u_min[i]
@@ -102,10 +127,23 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
-    if (st != TFCBF_OK) {
-        return st;
+    if (i != TFCBF_OK) {
+        return i;
     }
-    return tfcbf_step_qp(&paper_example_04_r1_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_row(&paper_example_04_r1_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    if (i != TFCBF_OK) {
+        return i;
+    }
+    if (paper_example_04_r1_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
+         * is positive, so a c <= 0 is never capped and needs no curvature */
+        wsum = tfcbf_step_directions(&paper_example_04_r1_config, work, g, &vv);
+        if (paper_example_04_r1_curvature(xbar, t, &L) != TFCBF_OK) {
+            return TFCBF_ERR_EVAL;
+        }
+        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_04_r1_config.dt, paper_example_04_r1_config.theta);
+    }
+    return tfcbf_step_solve(&paper_example_04_r1_config, work, c, work + 3, u, eps);
 }
 
 /* ---- agent r2 ------------------------------------------------------------------- */
@@ -130,23 +168,27 @@ const tfcbf_agent_config paper_example_04_r2_config = {
     .u_min = paper_example_04_r2_u_min,
     .u_max = paper_example_04_r2_u_max,
     .deactivation = paper_example_04_r2_deactivation,
+    .sampled = 1,
+    .dt = TFCBF_R(0.01),
+    .theta = TFCBF_R(0.5),
     .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-/* Step C (the mask of active terms) and the CasADi evaluations, in a frame of their own
- * that is released before the QP runs: the step's worst-case stack is then its own frame
- * plus the larger of this chain and the QP's, not their sum.  Returns TFCBF_OK,
- * TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
+/* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
+ * dynamics, in a frame of their own that is released before the QP runs: the step's
+ * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
+ * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
+ * TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_04_r2_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
                                          tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
                                          tfcbf_real *g)
 {
     tfcbf_real mask[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_W, 1))];
-    int iw[TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_IW, 1))];
-    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_ARG, 1))];
-    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_RES, 1))];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_RES, 1)))];
     if (tfcbf_mask(3, paper_example_04_r2_deactivation, t, mask) == 0) {
         return TFCBF_INACTIVE;
     }
@@ -169,6 +211,24 @@ static TFCBF_NOINLINE int paper_example_04_r2_eval(const tfcbf_real *xbar, tfcbf
     return TFCBF_OK;
 }
 
+/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
+ * mask of Step C recomputed: the same values as in _eval). */
+static TFCBF_NOINLINE int paper_example_04_r2_curvature(const tfcbf_real *xbar, tfcbf_real t,
+                                              tfcbf_real *L)
+{
+    tfcbf_real mask[3];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_RES, 1)))];
+    (void)tfcbf_mask(3, paper_example_04_r2_deactivation, t, mask);
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = L;
+    return paper_example_04_r2_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
+}
+
 int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
@@ -177,16 +237,19 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real f[3];
     tfcbf_real g[9];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
     int i;
-    int st;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    st = paper_example_04_r2_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
-    if (st == TFCBF_INACTIVE) {
+    i = paper_example_04_r2_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (i == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
             u[i] = paper_example_04_r2_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r2_u_min[i]
@@ -196,10 +259,23 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
-    if (st != TFCBF_OK) {
-        return st;
+    if (i != TFCBF_OK) {
+        return i;
     }
-    return tfcbf_step_qp(&paper_example_04_r2_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_row(&paper_example_04_r2_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    if (i != TFCBF_OK) {
+        return i;
+    }
+    if (paper_example_04_r2_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
+         * is positive, so a c <= 0 is never capped and needs no curvature */
+        wsum = tfcbf_step_directions(&paper_example_04_r2_config, work, g, &vv);
+        if (paper_example_04_r2_curvature(xbar, t, &L) != TFCBF_OK) {
+            return TFCBF_ERR_EVAL;
+        }
+        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_04_r2_config.dt, paper_example_04_r2_config.theta);
+    }
+    return tfcbf_step_solve(&paper_example_04_r2_config, work, c, work + 3, u, eps);
 }
 
 /* ---- agent r3 ------------------------------------------------------------------- */
@@ -224,23 +300,27 @@ const tfcbf_agent_config paper_example_04_r3_config = {
     .u_min = paper_example_04_r3_u_min,
     .u_max = paper_example_04_r3_u_max,
     .deactivation = paper_example_04_r3_deactivation,
+    .sampled = 1,
+    .dt = TFCBF_R(0.01),
+    .theta = TFCBF_R(0.5),
     .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-/* Step C (the mask of active terms) and the CasADi evaluations, in a frame of their own
- * that is released before the QP runs: the step's worst-case stack is then its own frame
- * plus the larger of this chain and the QP's, not their sum.  Returns TFCBF_OK,
- * TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
+/* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
+ * dynamics, in a frame of their own that is released before the QP runs: the step's
+ * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
+ * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
+ * TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_04_r3_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
                                          tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
                                          tfcbf_real *g)
 {
     tfcbf_real mask[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_W, 1))];
-    int iw[TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_IW, 1))];
-    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_ARG, 1))];
-    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_RES, 1))];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_RES, 1)))];
     if (tfcbf_mask(3, paper_example_04_r3_deactivation, t, mask) == 0) {
         return TFCBF_INACTIVE;
     }
@@ -263,6 +343,24 @@ static TFCBF_NOINLINE int paper_example_04_r3_eval(const tfcbf_real *xbar, tfcbf
     return TFCBF_OK;
 }
 
+/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
+ * mask of Step C recomputed: the same values as in _eval). */
+static TFCBF_NOINLINE int paper_example_04_r3_curvature(const tfcbf_real *xbar, tfcbf_real t,
+                                              tfcbf_real *L)
+{
+    tfcbf_real mask[3];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_RES, 1)))];
+    (void)tfcbf_mask(3, paper_example_04_r3_deactivation, t, mask);
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = L;
+    return paper_example_04_r3_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
+}
+
 int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
@@ -271,16 +369,19 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real f[3];
     tfcbf_real g[9];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
     int i;
-    int st;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    st = paper_example_04_r3_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
-    if (st == TFCBF_INACTIVE) {
+    i = paper_example_04_r3_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (i == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
             u[i] = paper_example_04_r3_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r3_u_min[i]
@@ -290,9 +391,22 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
-    if (st != TFCBF_OK) {
-        return st;
+    if (i != TFCBF_OK) {
+        return i;
     }
-    return tfcbf_step_qp(&paper_example_04_r3_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_row(&paper_example_04_r3_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    if (i != TFCBF_OK) {
+        return i;
+    }
+    if (paper_example_04_r3_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
+        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
+         * is positive, so a c <= 0 is never capped and needs no curvature */
+        wsum = tfcbf_step_directions(&paper_example_04_r3_config, work, g, &vv);
+        if (paper_example_04_r3_curvature(xbar, t, &L) != TFCBF_OK) {
+            return TFCBF_ERR_EVAL;
+        }
+        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_04_r3_config.dt, paper_example_04_r3_config.theta);
+    }
+    return tfcbf_step_solve(&paper_example_04_r3_config, work, c, work + 3, u, eps);
 }
 
