@@ -55,12 +55,13 @@ DOUBLE_LIBM = set(("acos acosh asin asinh atan atan2 atanh cbrt ceil copysign "
 
 # Tolerances, QEMU vs host.  Double: newlib's and glibc's exp/log/pow/sin/cos differ in the
 # last bit for a few % of arguments; the QP amplifies that where the agent's own gradient
-# is tiny and the slack weight large (1e6): observed <= 6e-15 of the input scale here, and
-# ~1e-11 relative in earlier measurements, so 1e-9 of the input scale leaves margin without
-# hiding a real bug (a wrong term changes u by O(1) of its scale).  Float vs double: float's
-# 6e-8 rounding, amplified the same way: observed 1.3e-5 of the input scale, up to ~1e-3 at
-# the worst point of other runs; 2e-3 of the input scale.  H is not amplified: 1e-12 / 1e-5
-# relative.  Input scale: max |u| over the agent's recorded points (at least 1).
+# is tiny and the slack weight large (1e6): observed <= 4e-16 of the input scale here (6e-15
+# at dt = 0.005), ~1e-11 relative in earlier measurements, so 1e-9 of the input scale leaves
+# margin without hiding a real bug (a wrong term changes u by O(1) of its scale).  Float vs
+# double: float's 6e-8 rounding, amplified the same way: observed 3.4e-7 of the input scale
+# (1.3e-5 at dt = 0.005), up to ~1e-3 at the worst point of other runs; 2e-3 of the input
+# scale.  H is not amplified: 1e-12 / 1e-5 relative (observed 4e-16 / 1.1e-6).  Input
+# scale: max |u| over the agent's recorded points (at least 1).
 TOL_U_DOUBLE, TOL_U_FLOAT = 1e-9, 2e-3
 TOL_H_DOUBLE, TOL_H_FLOAT = 1e-12, 1e-5
 N_POINTS = 60  # points per agent (every steps/60-th period of the run, and t = 0)
@@ -417,7 +418,7 @@ def test_the_example_runs_on_host_and_m4_from_its_makefile(tmp_path):
 
 # Task robustness (a distance, m) and min H of the float32 C loop vs the double one: the
 # loops separate by float rounding (~6e-8 relative per operation; the inputs differ by up to
-# 4e-3 rad/s along the run), observed 1.3e-7..9.7e-7 for the robustness and 1.1e-7..8.2e-7
+# 7.7e-3 rad/s along the run), observed 4.7e-8..2.6e-7 for the robustness and 1.1e-7..1.3e-6
 # for min H; 1e-4 leaves two orders of margin and stays far below the task margins (the
 # robustness is 0.77..2.3 m).
 TOL_ROBUSTNESS_F32, TOL_MIN_H_F32 = 1e-4, 1e-4
