@@ -1,8 +1,10 @@
 # The paper example end to end (README "Quick start"): every command of the tool on both
 # specs of the paper's Section IV.  Outputs go to out/.
 SPECS = specs/paper_example.toml specs/paper_example_04.toml
-# The CLI through the interpreter, so that no PATH set-up (pyenv shims, venvs) is needed.
-TFCBF = python3 -m tfcbf_gen
+# The project's virtual environment (scripts/setup.sh creates it) when there is one, else
+# python3; the CLI runs through the interpreter, so no PATH set-up is needed.
+PYTHON ?= $(if $(wildcard .venv/bin/python),.venv/bin/python,python3)
+TFCBF = $(PYTHON) -m tfcbf_gen
 
 .PHONY: paper test bench generated clean
 
@@ -24,10 +26,10 @@ generated:
 	@for s in $(SPECS); do $(TFCBF) generate $$s; done
 
 test:
-	python3 -m pytest -q
+	$(PYTHON) -m pytest -q
 
 bench:
-	python3 benchmarks/bench.py
+	$(PYTHON) benchmarks/bench.py
 
 clean:
 	rm -rf out tfcbf_gen/harness/build
