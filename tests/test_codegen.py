@@ -820,7 +820,7 @@ def test_failed_generation_leaves_the_folder_untouched(small, small_spec_path, t
 
 def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_path, capsys,
                                                   monkeypatch):
-    """The disk fills up after a few files: exit 2 with the reason, old folder intact, the
+    """The disk fills up after a few files: exit 4 (environment) with the reason, old folder intact, the
     half-written new one removed."""
     out = tmp_path / "small_team"
     shutil.copytree(small.folder, out)
@@ -837,7 +837,7 @@ def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_pa
 
     monkeypatch.setattr(Path, "write_bytes", write_bytes)
     rc, stdout, err = _main(capsys, "generate", str(small_spec_path), "-o", str(out))
-    assert rc == 2, err
+    assert rc == 4, err
     assert "No space left on device" in err and "Traceback" not in err
     assert len(calls) == 5
     assert _snapshot(out) == before

@@ -1,4 +1,4 @@
-"""Bad output paths and diverging runs end in a clean error (exit 2), and nothing of the
+"""Bad output paths and diverging runs end in a clean error (exit 2, 4 or 5), and nothing of the
 user's is lost or left half-written.  Regressions found in review."""
 
 from __future__ import annotations
@@ -94,7 +94,7 @@ def test_a_diverging_closed_loop_is_a_clean_error(tmp_path):
     path = tmp_path / "blowup.toml"
     path.write_text(BLOWUP)
     proc = run("simulate", path, "-o", tmp_path / "t.csv")
-    assert proc.returncode == 2, proc.stderr
+    assert proc.returncode == 5, proc.stderr  # the closed loop diverged (README "Exit codes")
     assert "Traceback" not in proc.stderr and "internal error" not in proc.stderr
     assert not (tmp_path / "t.csv").exists()
 

@@ -4,7 +4,7 @@
     spec = load_spec("specs/paper_example.toml")
     design = build(spec)                      # Steps A-C: H^k and its derivatives
     traj = simulate(design)                   # Python closed loop (exact QP)
-    folder = generate(design, "generated/x")  # the C controller
+    folder = generate(design, "out/x")        # the C controller folder
     print(robustness(spec, traj)["r1"].robustness)
 
 The command line (:mod:`tfcbf_gen.cli`) is built on these functions; the reports it prints

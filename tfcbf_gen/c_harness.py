@@ -15,14 +15,19 @@ import subprocess
 from pathlib import Path
 
 from . import barrier, codegen
-from .errors import TfcbfError
+from .errors import Diverged, EnvironmentProblem, TfcbfError
+
+
+# The harness exits 1 when a controller step returns an error status or the plant becomes
+# non-finite (the closed loop diverged), 2 when it cannot write its output.
+HARNESS_DIVERGED = 1
 
 
 def harness_dir() -> Path:
     """The folder holding ``tfcbf_harness.c`` and its ``Makefile`` (package data)."""
     here = Path(__file__).resolve().parent / "harness"
     if not (here / "tfcbf_harness.c").is_file():
-        raise TfcbfError(f"the C harness sources are not at {here}; the installation is "
+        raise EnvironmentProblem(f"the C harness sources are not at {here}; the installation is "
                          "incomplete (reinstall tfcbf_gen)")
     return here
 
@@ -43,10 +48,15 @@ def build_harness(design: barrier.Design, delta) -> Path:
         return exe
     src = root / design.spec.name
     codegen.write_folder(files, src)
-    proc = subprocess.run(["make", "-s", "-C", str(hdir), f"GEN={src}", f"NAME={design.spec.name}",
-                           f"BUILD={root / 'build'}"], capture_output=True, text=True)
+    try:
+        proc = subprocess.run(["make", "-s", "-C", str(hdir), f"GEN={src}",
+                               f"NAME={design.spec.name}", f"BUILD={root / 'build'}"],
+                              capture_output=True, text=True)
+    except FileNotFoundError:
+        raise EnvironmentProblem("the C backend needs make and a C compiler; make is not "
+                                 "installed (scripts/setup.sh installs both)") from None
     if proc.returncode != 0:
-        raise TfcbfError(f"building the C harness failed:\n{proc.stdout}{proc.stderr}")
+        raise EnvironmentProblem(f"building the C harness failed:\n{proc.stdout}{proc.stderr}")
     return exe
 
 
@@ -60,11 +70,14 @@ def run_c(design: barrier.Design, delta, out: Path):
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         proc = subprocess.run([str(exe), str(tmp)], capture_output=True, text=True)
+        if proc.returncode == HARNESS_DIVERGED:
+            raise Diverged(f"the C closed loop diverged: {proc.stderr.strip()}")
         if proc.returncode != 0:
-            raise TfcbfError(f"the C harness failed: {proc.stderr.strip()}")
+            raise EnvironmentProblem(f"the C harness failed: {proc.stderr.strip()}")
         os.replace(tmp, out)
     except OSError as exc:
-        raise TfcbfError(f"cannot write {out}: {exc.strerror or exc}") from None
+        raise EnvironmentProblem(f"cannot write the trajectory CSV: {exc.strerror or exc}",
+                                 filename=str(out)) from None
     finally:
         tmp.unlink(missing_ok=True)
     return read_csv(out)

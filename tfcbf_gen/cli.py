@@ -1,8 +1,6 @@
 """Command line: parses the arguments, runs the command body (:mod:`tfcbf_gen.commands`)
-and maps exceptions to exit codes.  ``tfcbf-gen --help`` lists the commands.
-
-Exit codes: 0 success, 1 a check failed (``generate --check`` differs, ``compare`` over
-tolerance), 2 bad input (spec, trajectory or arguments), 3 an internal error.
+and maps exceptions to exit codes.  ``tfcbf-gen --help`` lists the commands, the exit codes
+(:data:`EXIT_CODES`) and the environment variables.
 """
 
 from __future__ import annotations
@@ -11,9 +9,39 @@ import argparse
 import os
 import sys
 
+from . import __version__
 from .errors import CheckFailed, SpecError, TfcbfError
 
-__all__ = ["build_parser", "main", "CheckFailed"]
+__all__ = ["build_parser", "main", "CheckFailed", "EXIT_CODES"]
+
+# One exit-code scheme for every command (README "Exit codes"); each error class in
+# tfcbf_gen.errors carries its code.
+EXIT_CODES = {
+    0: "success",
+    1: "a check failed: `generate --check` found a difference, `compare` exceeded its "
+       "tolerance",
+    2: "bad input: a spec, trajectory CSV or argument problem, printed as FILE: error: "
+       "WHERE: WHAT",
+    3: "internal error (a bug: one line; TFCBF_DEBUG=1 shows the traceback)",
+    4: "environment problem: no make or C compiler, the C harness failed to build or run, an "
+       "output file cannot be written",
+    5: "the closed loop diverged: the simulated state became non-finite or a controller "
+       "returned an error status (the spec is valid, its closed loop is not)",
+    130: "interrupted (Ctrl-C)",
+}
+
+ENVIRONMENT = {
+    "TFCBF_CACHE": "folder for cached delta estimates and C harness builds "
+                   "(default ~/.cache/tfcbf_gen)",
+    "TFCBF_DEBUG": "if set, an internal error prints its traceback",
+    "CC": "C compiler used to build the C harness (default cc)",
+}
+
+
+def _epilog() -> str:
+    codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
+    env = "\n".join(f"  {k:<12} {v}" for k, v in ENVIRONMENT.items())
+    return f"exit codes:\n{codes}\n\nenvironment variables:\n{env}"
 
 
 def _commands():
@@ -53,80 +81,99 @@ def cmd_plot(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="tfcbf-gen",
+        prog="tfcbf-gen", epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Compile STL tasks of multi-agent systems into fixed-time convergent "
-                    "control barrier functions and embeddable C controllers.")
+                    "control barrier functions and embeddable C controllers.  "
+                    "`tfcbf-gen COMMAND --help` describes a command.")
+    p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    s = sub.add_parser("check", help="validate a spec and print what it means")
-    s.add_argument("spec")
-    s.set_defaults(run=cmd_check)
+    def command(name: str, help: str, run) -> argparse.ArgumentParser:
+        s = sub.add_parser(name, help=help, description=help[0].upper() + help[1:] + ".",
+                           epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter)
+        s.set_defaults(run=run)
+        return s
 
-    s = sub.add_parser("bounds", help="delta, eps_max and the fixed-time bound T per agent")
-    s.add_argument("spec")
-    s.add_argument("--json", action="store_true")
-    s.set_defaults(run=cmd_bounds)
+    def spec_arg(s: argparse.ArgumentParser) -> None:
+        s.add_argument("spec", help="the spec file (TOML; see docs/spec.md)")
 
-    s = sub.add_parser("simulate", help="closed-loop simulation")
-    s.add_argument("spec")
-    s.add_argument("--backend", choices=("python", "c"), default="python")
-    s.add_argument("--qp", choices=("osqp", "tiny"), default="tiny")
-    s.add_argument("-o", "--output", default=None, help="trajectory CSV (default: "
-                   "out/<name>/trajectory.csv)")
-    s.add_argument("--plots", default=None, metavar="DIR", help="also write figures to DIR")
-    s.set_defaults(run=cmd_simulate)
+    def json_arg(s: argparse.ArgumentParser) -> None:
+        s.add_argument("--json", action="store_true",
+                       help="print JSON (sorted keys, NaN and infinities as null) instead of "
+                            "text (default: text)")
 
-    s = sub.add_parser("generate", help="write the C controller")
-    s.add_argument("spec")
+    def qp_arg(s: argparse.ArgumentParser, what: str) -> None:
+        s.add_argument("--qp", choices=("tiny", "osqp"), default="tiny",
+                       help=f"QP solver of {what}: tiny = the exact closed-form QP of the "
+                            "generated C, osqp = OSQP (default: tiny)")
+
+    s = command("check", "validate a spec and print what it means", cmd_check)
+    spec_arg(s)
+
+    s = command("bounds", "delta, eps_max and the fixed-time bound T per agent", cmd_bounds)
+    spec_arg(s)
+    json_arg(s)
+
+    s = command("simulate", "closed-loop simulation, written as a trajectory CSV", cmd_simulate)
+    spec_arg(s)
+    s.add_argument("--backend", choices=("python", "c"), default="python",
+                   help="python = the Python closed loop; c = the generated C controller in "
+                        "the C harness, built with make and a C compiler (default: python)")
+    qp_arg(s, "the Python closed loop (the C backend always uses tiny)")
+    s.add_argument("-o", "--output", default=None, metavar="CSV",
+                   help="trajectory CSV (default: out/<spec name>/trajectory.csv)")
+    s.add_argument("--plots", default=None, metavar="DIR",
+                   help="also write the figures (those of `plot --spec`) to DIR "
+                        "(default: no figures)")
+
+    s = command("generate", "write the C controller folder", cmd_generate)
+    spec_arg(s)
     s.add_argument("-o", "--output", default=None, metavar="DIR",
-                   help="target folder (default: generated/<name>)")
+                   help="target folder (default: generated/<spec name>)")
     s.add_argument("--check", action="store_true",
-                   help="do not write; exit 1 with a diff if DIR differs from a fresh generation")
-    s.set_defaults(run=cmd_generate)
+                   help="write nothing; exit 1 with a diff if DIR differs from a fresh "
+                        "generation (default: write)")
 
-    s = sub.add_parser("compare", help="Python vs C closed loop")
-    s.add_argument("spec")
-    s.add_argument("--qp", choices=("osqp", "tiny"), default="tiny",
-                   help="QP back end of the Python side (the C side always uses the exact QP)")
-    s.add_argument("--json", action="store_true")
-    s.set_defaults(run=cmd_compare)
+    s = command("compare", "Python vs C closed loop: the largest deviations", cmd_compare)
+    spec_arg(s)
+    qp_arg(s, "the Python side (the C side always uses tiny)")
+    json_arg(s)
 
-    s = sub.add_parser("robustness", help="STL robustness of each task on a trajectory")
-    s.add_argument("spec")
-    s.add_argument("trajectory")
-    s.add_argument("--json", action="store_true")
-    s.set_defaults(run=cmd_robustness)
+    s = command("robustness", "STL robustness of each task on a trajectory", cmd_robustness)
+    spec_arg(s)
+    s.add_argument("trajectory", help="a trajectory CSV (from simulate)")
+    json_arg(s)
 
-    s = sub.add_parser("plot", help="figures from a trajectory CSV")
-    s.add_argument("trajectory")
-    s.add_argument("--spec", default=None)
-    s.add_argument("-o", "--output", required=True, metavar="DIR")
-    s.set_defaults(run=cmd_plot)
+    s = command("plot", "figures from a trajectory CSV", cmd_plot)
+    s.add_argument("trajectory", help="a trajectory CSV (from simulate)")
+    s.add_argument("--spec", default=None, metavar="SPEC",
+                   help="the spec the CSV was simulated from: adds the task regions, the "
+                        "switching instants, T_k and -eps_max, the same figures as "
+                        "`simulate --plots` (default: none, the raw signals only)")
+    s.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="folder for the figures (required)")
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    filename = getattr(args, "spec", None) or getattr(args, "trajectory", None)
+    default_name = getattr(args, "spec", None) or getattr(args, "trajectory", None)
     try:
         return args.run(args)
     except SpecError as exc:
-        sys.stderr.write(exc.render(getattr(exc, "filename", None) or filename) + "\n")
+        sys.stderr.write(exc.render(exc.filename or default_name) + "\n")
         return 2
-    except CheckFailed as exc:
-        sys.stderr.write(f"{filename}: {exc}\n")
-        return 1
     except TfcbfError as exc:
-        sys.stderr.write(f"{filename}: error: {exc}\n")
-        return 2
+        sys.stderr.write(f"{exc.filename or default_name}: error: {exc}\n")
+        return exc.exit_code
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
     except Exception as exc:  # noqa: BLE001 - the user gets one line, never a traceback
         if os.environ.get("TFCBF_DEBUG"):
             raise
-        sys.stderr.write(f"{filename}: internal error: {type(exc).__name__}: {exc} "
+        sys.stderr.write(f"{default_name}: internal error: {type(exc).__name__}: {exc} "
                          "(set TFCBF_DEBUG=1 for the traceback)\n")
         return 3
 

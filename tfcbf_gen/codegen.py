@@ -27,7 +27,7 @@ import casadi as ca
 from . import __version__
 from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design, xbar_map
-from .errors import TfcbfError
+from .errors import EnvironmentProblem, TfcbfError
 from .models import dynamics_function
 from .sim import plant_function
 
@@ -228,7 +228,8 @@ def write_folder(files: dict[str, bytes], out: Path) -> None:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
     except OSError as exc:
-        raise TfcbfError(f"cannot create {out}: {exc.strerror or exc}") from None
+        raise EnvironmentProblem(f"cannot create the folder: {exc.strerror or exc}",
+                                 filename=str(out)) from None
     old = None
     try:
         umask = os.umask(0)
@@ -246,7 +247,8 @@ def write_folder(files: dict[str, bytes], out: Path) -> None:
         if old is not None and old.exists() and not out.exists():
             os.replace(old, out)  # put the previous folder back
         if isinstance(exc, OSError):
-            raise TfcbfError(f"cannot write {out}: {exc.strerror or exc}") from None
+            raise EnvironmentProblem(f"cannot write the folder: {exc.strerror or exc}",
+                                     filename=str(out)) from None
         raise
     if old is not None:
         shutil.rmtree(old)

@@ -52,13 +52,23 @@ def simulate(spec_path, backend: str, qp: str, output, plots) -> int:
         if qp != "tiny":
             raise TfcbfError("the C backend always uses the exact QP; drop --qp osqp")
         source = c_harness.run_c(design, d, out)
-    if plots:
-        from .plots import plot_all
-        eps = {k: analysis.fixed_time_bounds(design, design.agent(k), v.value)["exact"]["target"]
-               for k, v in d.items()}
-        plot_all(source, spec=spec, design=design, eps_max=eps, out_dir=Path(plots))
     sys.stderr.write(f"wrote {out}\n")
+    if plots:
+        _plot(source, design, d, Path(plots))
     return 0
+
+
+def _plot(data, design, d, out: Path) -> None:
+    """The figures of ``simulate --plots`` and ``plot --spec`` (one function, so they are the
+    same): -eps_max^k and T_k from the exact fixed-time bound with the delta_k in use."""
+    from .plots import plot_all
+    bound = {k: analysis.fixed_time_bounds(design, design.agent(k), v.value)["exact"]
+             for k, v in d.items()} if design is not None else {}
+    paths = plot_all(data, spec=design.spec if design else None, design=design,
+                     eps_max={k: b["target"] for k, b in bound.items()},
+                     fixed_time={k: b["T"] for k, b in bound.items()}, out_dir=out)
+    for p in paths:
+        sys.stderr.write(f"wrote {p}\n")
 
 
 def generate(spec_path, out, check: bool) -> int:
@@ -72,7 +82,7 @@ def generate(spec_path, out, check: bool) -> int:
         diff = codegen.diff_folder(files, target)
         if diff:
             sys.stdout.write("\n".join(diff) + "\n")
-            raise CheckFailed(f"error: {target} differs from a fresh generation; run "
+            raise CheckFailed(f"{target} differs from a fresh generation; run "
                               f"`tfcbf-gen generate {spec_path} -o {target}` and commit it")
         sys.stderr.write(f"{target} is up to date\n")
         return 0
@@ -85,7 +95,7 @@ def compare(spec_path, as_json: bool, qp: str) -> int:
     data = reports.compare_data(spec_path, qp)
     _print(reports.to_json(data) if as_json else reports.compare_text(data))
     if not data["passed"]:
-        raise CheckFailed(f"error: state deviation {data['max_abs_state_error']:.3e} exceeds "
+        raise CheckFailed(f"state deviation {data['max_abs_state_error']:.3e} exceeds "
                           f"{data['tolerance']:g}")
     return 0
 
@@ -124,13 +134,10 @@ def robustness(spec_path, trajectory, as_json: bool) -> int:
 
 
 def plot(trajectory, spec_path, out) -> int:
-    from .plots import plot_all
     table = _read_trajectory(trajectory)
     spec = api.load_spec(spec_path) if spec_path else None
     if spec is not None:
         _check_columns(table, spec, str(trajectory))
     design = api.build(spec) if spec else None
-    paths = plot_all(table, spec=spec, design=design, eps_max=None, out_dir=Path(out))
-    for p in paths:
-        sys.stderr.write(f"wrote {p}\n")
+    _plot(table, design, api.deltas(design) if design else {}, Path(out))
     return 0

@@ -16,7 +16,15 @@ from dataclasses import dataclass
 
 
 class TfcbfError(Exception):
-    """Base class of every error this package raises on purpose."""
+    """Base class of every error this package raises on purpose.
+
+    ``exit_code`` is what the command line exits with (2: bad input, unless a subclass says
+    otherwise); ``filename`` names the file the problem is in, when that is not the spec the
+    command was given (a trajectory CSV, an output path).
+    """
+
+    exit_code = 2
+    filename: str | None = None
 
 
 @dataclass(frozen=True)
@@ -79,3 +87,23 @@ def _caret_excerpt(text: str, start: int, end: int, width: int = 100) -> str:
 
 class CheckFailed(TfcbfError):
     """A comparison or regeneration check did not pass (exit code 1)."""
+
+    exit_code = 1
+
+
+class EnvironmentProblem(TfcbfError):
+    """The input is fine but the machine cannot do the job (exit code 4): no ``make`` or C
+    compiler, the C harness does not build or run, an output file cannot be written."""
+
+    exit_code = 4
+
+    def __init__(self, what: str, filename: str | None = None):
+        super().__init__(what)
+        self.filename = filename
+
+
+class Diverged(TfcbfError):
+    """The spec is valid but its closed loop is not (exit code 5): the simulated state became
+    non-finite, or a controller returned an error status during the simulation."""
+
+    exit_code = 5

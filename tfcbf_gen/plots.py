@@ -5,14 +5,15 @@
 writes into ``DIR``
 
 * ``barriers.png``: ``H^k(t)`` per agent (one panel each, as the paper's Figs. 1 and 3), the
-  zero level, ``-eps_max^k`` dashed when given, the switching instants dotted when a design
-  is given.  Values that are not finite or above ``1e6`` (no term active: ``H ~ 1e20``) are
+  zero level, ``-eps_max^k`` dashed and the fixed-time bound ``T_k`` dash-dotted when given,
+  the switching instants dotted when a design is given.  Values that are not finite or above ``1e6`` (no term active: ``H ~ 1e20``) are
   left out so that the y-range stays readable.
 * ``paths.png``: the planar paths of the agents with a two-component position ``p`` (without
   a spec: the columns ``A.x0``, ``A.x1``), start (circle) and end (square) markers, heading
   triangles every ``heading_every`` seconds for robots with an orientation state (the
   omnidirectional model's ``theta``), equal axes (the paper's Fig. 2).
-* ``inputs.png``: the inputs of each agent over time.
+* ``inputs.png``: the inputs of each agent over time; the y-range leaves out the extreme
+  0.5 % at each end (early spikes would squash the rest), and says so with the peak.
 * ``slack.png``: the slack ``eps_k`` of each agent over time.
 
 Without a spec (a CSV alone) the agents are found from the column names and every figure
@@ -38,7 +39,7 @@ from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
 from matplotlib.path import Path as MplPath
 
-from .errors import TfcbfError
+from .errors import EnvironmentProblem, TfcbfError
 from .trajio import Table
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -72,11 +73,14 @@ class _Series:
 
 def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
              design: "Design | None" = None, eps_max: Mapping[str, float] | None = None, *,
-             out_dir: str | os.PathLike, heading_every: float | None = None) -> list[Path]:
+             out_dir: str | os.PathLike, heading_every: float | None = None,
+             fixed_time: Mapping[str, float] | None = None) -> list[Path]:
     """Write ``barriers.png``, ``paths.png``, ``inputs.png``, ``slack.png`` into ``out_dir``
     (created if needed); return their paths in that order.
 
-    ``eps_max`` maps agent names to the residual bound drawn at ``-eps_max``;
+    ``eps_max`` maps agent names to the residual bound drawn at ``-eps_max``; ``fixed_time``
+    maps them to the fixed-time bound T_k (s), drawn as a vertical line: by t = T_k,
+    H^k >= -eps_max^k (Proposition 1);
     ``heading_every`` (s) spaces the heading triangles (default: a round step giving about
     ten triangles over the run, 10 s for the paper's 90 s)."""
     if spec is None and design is not None:
@@ -91,9 +95,10 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # e.g. a file of that name
-        raise TfcbfError(f"cannot create the figure folder {out}: "
-                         f"{exc.strerror or exc}") from None
-    figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching)),
+        raise EnvironmentProblem(f"cannot create the figure folder: {exc.strerror or exc}",
+                                 filename=str(out)) from None
+    figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching,
+                                          fixed_time or {})),
                ("paths.png", _paths(t, series, heading_every)),
                ("inputs.png", _inputs(t, series)),
                ("slack.png", _slack(t, series))]
@@ -178,7 +183,8 @@ def _no_data(ax, what: str) -> None:
     ax.set_yticks([])
 
 
-def _barriers(t, series, eps_max: Mapping[str, float], switching) -> Figure:
+def _barriers(t, series, eps_max: Mapping[str, float], switching,
+              fixed_time: Mapping[str, float]) -> Figure:
     fig = _figure(8.0, 0.6 + 2.2 * max(len(series), 1))
     axes = _panels(fig, len(series))
     for ax, s in zip(axes, series):
@@ -198,6 +204,9 @@ def _barriers(t, series, eps_max: Mapping[str, float], switching) -> Figure:
             levels.append(-e)
         for k, sw in enumerate(v for v in switching.get(s.name, ()) if t[0] <= v <= t[-1]):
             ax.axvline(sw, color="0.5", ls=":", lw=1.0, label="switching" if k == 0 else None)
+        T = fixed_time.get(s.name)
+        if T is not None and math.isfinite(T) and t[0] <= T <= t[-1]:
+            ax.axvline(T, color="C2", ls="-.", lw=1.0, label=f"$T_{{{s.name}}}$ = {T:.3g} s")
         _clip(ax, shown, levels)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
@@ -295,9 +304,33 @@ def _inputs(t, series) -> Figure:
         for i in range(s.u.shape[1]):
             label = s.input_names[i] if i < len(s.input_names) else f"u{i}"
             ax.plot(t, s.u[:, i], lw=1.2, label=label)
+        _input_scale(ax, t, s.u)
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8, ncol=min(s.u.shape[1], 4))
     return _finish_time_axes(fig, axes, t, bool(series))
+
+
+INPUT_QUANTILE = 0.005  # the inputs' y-range covers all but this fraction at each end
+
+
+def _input_scale(ax, t, u: np.ndarray) -> None:
+    """A y-range that short spikes (the first periods, where the slack and the input bound
+    act) do not squash: the [0.5 %, 99.5 %] quantiles of the samples, padded by 10 %.  When
+    that clips samples, the panel says so, with the peak and when it happens."""
+    finite = u[np.isfinite(u)]
+    if finite.size == 0:
+        return
+    lo, hi = np.quantile(finite, [INPUT_QUANTILE, 1.0 - INPUT_QUANTILE])
+    full_lo, full_hi = float(finite.min()), float(finite.max())
+    pad = 0.1 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+    lo, hi = lo - pad, hi + pad
+    if full_lo >= lo and full_hi <= hi:
+        return  # nothing clipped: matplotlib's own range
+    ax.set_ylim(lo, hi)
+    peak = full_hi if abs(full_hi) >= abs(full_lo) else full_lo
+    row = int(np.argmax(np.any(u == peak, axis=1)))
+    ax.text(0.01, 0.97, f"y-range clipped; peak {peak:.4g} at t = {t[row]:.4g} s",
+            transform=ax.transAxes, ha="left", va="top", fontsize=7, color="0.35")
 
 
 def _slack(t, series) -> Figure:

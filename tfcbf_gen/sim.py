@@ -28,7 +28,8 @@ import numpy as np
 from .barrier import Design, xbar_map
 from .controller import Controller
 from .fastfn import Evaluator
-from .errors import TfcbfError
+from .errors import Diverged
+from .qp import QPError
 from .spec import Spec
 
 
@@ -152,8 +153,12 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
         X[i] = x
         us = []
         for ctrl, pick, b in zip(ctrls, picks, design.agents):
-            r = ctrl.step(x[pick], t)
             name = b.agent.name
+            try:
+                r = ctrl.step(x[pick], t)
+            except QPError as exc:  # the loop reached states the controller cannot take
+                raise Diverged(f"the closed loop diverged: agent {name} at t = {t:g} s: "
+                               f"{exc}") from None
             U[name][i], H[name][i], E[name][i] = r.u, r.H, r.eps
             full = float(np.dot(r.dH_dxbar, r.dH_dxbar))
             own = r.dH_dxbar[b.own]
@@ -163,7 +168,7 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
         if i < nsteps:
             x = step(F, x, np.concatenate(us), spec.dt)
             if not np.all(np.isfinite(x)):
-                raise TfcbfError(f"the closed loop diverged: the state became non-finite at "
+                raise Diverged(f"the closed loop diverged: the state became non-finite at "
                                  f"t = {t + spec.dt:g} s")
         bar.update(i)
     bar.close()

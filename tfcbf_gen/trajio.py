@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SpecError, TfcbfError
+from .errors import EnvironmentProblem, SpecError, TfcbfError
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,8 @@ def write_csv(path: str | Path, columns: list[str], data: np.ndarray) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".csv", dir=path.parent)
     except OSError as exc:
-        raise TfcbfError(f"cannot write {path}: {exc.strerror or exc}") from None
+        raise EnvironmentProblem(f"cannot write the trajectory CSV: {exc.strerror or exc}",
+                                 filename=str(path)) from None
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(",".join(columns) + "\n")
