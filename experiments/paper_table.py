@@ -3,9 +3,9 @@
     python3 experiments/paper_table.py            # markdown tables on stdout
 
 Per agent: delta_k (the spec's method, trajectory), the paper's eps_max and T (Prop. 1,
-eq. (T)), the exact V*, level and T (theory.md §5.3), the observed min H after T_k, the
+eq. (T)), the exact V*, level and T (docs/method.md §5.3), the observed min H after T_k, the
 maximum slack, and the STL robustness of the task on the closed loop.  Then the same closed
-loop with the paper's literal slack weight p = 1 (theory.md §6.3).
+loop with the paper's literal slack weight p = 1 (docs/method.md §6.3).
 """
 
 from __future__ import annotations

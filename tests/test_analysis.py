@@ -270,15 +270,15 @@ def test_fixed_time_bounds_paper_case_alpha_beta_1():
         assert b["paper"]["branch"] == "delta<2sqrt(ab)"
         assert b["paper"]["eps_max"] == pytest.approx(0.48705, rel=1e-12)
         assert b["paper"]["T"] == pytest.approx(T, rel=1e-12)
-        assert round(b["paper"]["T"], 3) == 9.524  # theory.md §5.1
+        assert round(b["paper"]["T"], 3) == 9.524  # docs/method.md §5.1
         _check_exact(b, 1.0, 1.0, mu, delta, d.spec.analysis.target_factor)
-        assert round(b["exact"]["V_star"], 4) == 0.4789  # theory.md §5.1 (tighter than 0.487)
+        assert round(b["exact"]["V_star"], 4) == 0.4789  # docs/method.md §5.1 (tighter than 0.487)
         assert "paper_corrected" not in b
 
 
 def test_fixed_time_bounds_paper_case_alpha_beta_04():
     """delta = 0.9713 > 2 sqrt(ab) = 0.8: eps_max = r2^mu, r2 the larger root of
-    0.4 s^2 - 0.9713 s + 0.4 (Proposition 1), = 13.106; V* = 1.2127 (theory.md §5.1)."""
+    0.4 s^2 - 0.9713 s + 0.4 (Proposition 1), = 13.106; V* = 1.2127 (docs/method.md §5.1)."""
     d = build(load_spec(PAPER_04))
     delta, mu = 0.9713, 4.0
     r2 = (delta + math.sqrt(delta**2 - 4 * 0.4 * 0.4)) / (2 * 0.4)

@@ -414,7 +414,7 @@ def _lind(init, xa, xb):
 
 
 def test_lindemann_mode_depends_on_x0_and_starts_inside():
-    """Rule 2 of theory.md §1.4: gamma_0 <= h(x0) - ln(p)/eta - margin gives
+    """Rule 2 of docs/method.md §1.4: gamma_0 <= h(x0) - ln(p)/eta - margin gives
     H(xbar0, 0) >= margin > 0, whatever x0 (all t* > 0 here)."""
     for xa, xb in (("5.0, 5.0", "-5.0, -5.0"), ("0.5, -1.0", "-2.0, 1.5"),
                    ("-1.0, 0.0", "-1.0, 0.5")):

@@ -1,13 +1,13 @@
 """Python harness: the closed loop of tfcbf_gen.sim against the theory and against itself.
 
-* The fixed-time claim (the paper's Proposition 1 / Lemma 1, theory.md §5): after ``T_k``,
+* The fixed-time claim (the paper's Proposition 1 / Lemma 1, docs/method.md §5): after ``T_k``,
   ``H^k(t) >= -eps_max``.  The bound does not depend on the initial condition, so it holds
   from ``t = 0`` without restarting the clock at a switch: a removal only makes ``H`` jump
   up (``V = max(0, -H)`` down), and solutions of the scalar comparison system are ordered,
   so ``V`` stays below the comparison solution started at ``V = inf`` at ``t = 0``.
 * The exact and the OSQP QP back ends.
 * ZOH and the integrators (RK4 and Euler) against exact solutions.
-* theory.md §6.3: with the paper's slack weight 1 the slack takes the task.
+* docs/method.md §6.3: with the paper's slack weight 1 the slack takes the task.
 """
 
 from __future__ import annotations
@@ -346,7 +346,7 @@ def test_simulated_steps_have_the_expected_local_error(integrator):
 
 @pytest.mark.slow
 def test_slack_weight_one_lets_the_slack_take_the_task():
-    """theory.md §6.3: with p = 1 the slack takes eps/c = 1/(|a|^2 + 1) of every active
+    """docs/method.md §6.3: with p = 1 the slack takes eps/c = 1/(|a|^2 + 1) of every active
     constraint; |a| = |dH/dp_k g_k| <= 0.01633 |dH/dp_k| (translational singular value of
     the omni robot's g) and |dH/dp_k| <= 1 (convex combination of unit gradients), so the
     share is at least 1/(1 + 0.01633^2) > 99.9 %, and the robots hardly move."""

@@ -1,4 +1,4 @@
-"""The generated C folder (architecture.md §7) as a firmware engineer receives it.
+"""The generated C folder (docs/c_api.md) as a firmware engineer receives it.
 
 * contents: the documented files, the runtime copied unchanged, a manifest with sorted keys
   and relative paths; byte-for-byte reproducible (twice in one process, across processes
@@ -57,7 +57,7 @@ PAPER_DELTAS = {"r1": 1.345, "r2": 1.415, "r3": 1.415}
 PAPER04_DELTAS = {"r1": 1.2, "r2": 1.25, "r3": 1.3}
 SMALL_DELTAS = {"a": 0.5, "b": 0.5, "c": 0.5}
 
-# What firmware must never link (architecture.md §7, style.md "no malloc, no stdio, no
+# What firmware must never link (docs/c_api.md §1 and §5: "no malloc, no stdio, no
 # exit()"), with glibc's fortified and internal spellings.
 FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "exit",
              "abort", "fopen", "aligned_alloc", "posix_memalign", "alloca", "strdup",
@@ -176,7 +176,7 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
 
 def test_folder_has_the_documented_files(gen):
     name = gen.name
-    # architecture.md §7, and nothing beyond the team/plant files the harness uses.
+    # docs/c_api.md, and nothing beyond the team/plant files the harness uses.
     documented = {f"{name}.h", f"{name}.c", f"{name}_fns.c", f"{name}_fns.h", "tfcbf_qp.c",
                   "tfcbf_qp.h", "tfcbf_types.h", "CMakeLists.txt", "Makefile", "manifest.json"}
     assert documented <= set(gen.files)

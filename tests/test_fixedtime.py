@@ -81,7 +81,7 @@ def test_case_a_exact_numbers_and_simulation():
     assert round(e.T, 3) == 4.674  # time to 1.1 V*
     t_487 = exact_bounds(*CASE_A, target=0.487).T
     assert round(t_487, 2) == 5.59
-    assert round(exact_bounds(*CASE_A, 1.01).T, 3) == 5.860  # theory.md says 5.85
+    assert round(exact_bounds(*CASE_A, 1.01).T, 3) == 5.860  # docs/method.md §5.1: 5.86 s
     assert e.V_star < 0.487 < paper_bounds(*CASE_A).eps_max  # V* is tighter than 0.48705
     # independent check: simulate from a large V0; the tail beyond V0 is accounted for
     a1, a2, mu, a3 = CASE_A
@@ -381,7 +381,7 @@ def test_gain_monotonicity_paper_mu_and_counterexample_near_one():
         assert np.all(np.diff(T) < 0) and np.all(np.diff(V) < 0)
     for a3 in (-1.0, -0.1):
         assert np.all(np.diff([exact_bounds(s, s, 1.2, a3).T for s in ss]) < 0)
-    # theory.md §5.3 says T decreases in s; not for mu close to 1 (confirmed by simulation)
+    # docs/method.md §5.3 says T decreases in s; not for mu close to 1 (confirmed by simulation)
     lo, hi = exact_bounds(0.77, 0.77, 1.2, 1.0), exact_bounds(1.19, 1.19, 1.2, 1.0)
     assert lo.T < 3.31 < 3.50 < hi.T
     assert simulate(1.19, 1.19, 1.2, 1.0, 1e40, hi.target)[0] > lo.T
@@ -401,7 +401,7 @@ def test_design_gains_round_trip():
         # minimal: a slightly smaller gain misses one of the two targets
         e_less = exact_bounds(s * (1 - 1e-9), s * (1 - 1e-9), mu, a3)
         assert e_less.target > eps_des or e_less.T > T_des, (mu, a3, eps_des, T_des)
-    # alpha = beta = mu pi / (2 T) for a3 = 0 (theory.md §1.5)
+    # alpha = beta = mu pi / (2 T) for a3 = 0 (docs/method.md §1.5)
     s, _ = design_gains(4.0, 0.0, 0.0, 2 * math.pi)
     assert s == pytest.approx(1.0, rel=1e-12)
 

@@ -1,7 +1,7 @@
 r"""What the theory promises for a spec: delta_k, eps_max, T_k, and the checks behind them.
 
 ``delta_k`` must bound the neighbours' unknown effect (the paper's Theorem 1 and
-Proposition 1): ``delta_k >= C~_k sup ||dH^k/dxbar_k||``.  Four estimates (theory.md §3.3):
+Proposition 1): ``delta_k >= C~_k sup ||dH^k/dxbar_k||``.  Four estimates (docs/method.md §3.3):
 
 * ``fixed``: the spec's number.
 * ``analytic``: ``||dH/dxbar|| <= max_j ||dh_j/dxbar||`` (the softmax weights are a convex
@@ -15,8 +15,8 @@ Proposition 1): ``delta_k >= C~_k sup ||dH^k/dxbar_k||``.  Four estimates (theor
 Every estimate is rounded *up* to four significant digits: conservative, and stable in the
 last bits across platforms, so generated code is reproducible.
 
-Checks: the rho condition (the paper's remark after Theorem 1 and theory.md §4), and joint
-non-emptiness of every mode (theory.md §1.4 rule 5).  The fixed-time numbers come from
+Checks: the rho condition (the paper's remark after Theorem 1 and docs/method.md §4), and joint
+non-emptiness of every mode (docs/method.md §1.4 rule 5).  The fixed-time numbers come from
 :mod:`tfcbf_gen.fixedtime`.
 """
 
@@ -256,7 +256,7 @@ def barrier_tops(design: Design, ab: AgentBarrier) -> list[tuple[float, float, f
 
 def rho_condition(design: Design, ab: AgentBarrier, delta: float = 0.0,
                   tops: list[tuple[float, float, float]] | None = None) -> Check:
-    """theory.md §4: at the top of the barrier, ``dH/dt + rho(H_max(t)) - delta >= chi > 0``.
+    """docs/method.md §4: at the top of the barrier, ``dH/dt + rho(H_max(t)) - delta >= chi > 0``.
 
     Where dH/dxbar = 0 the QP cannot move H up; the barrier must then not shrink faster than
     rho allows.  ``delta = 0`` is the paper's condition (its remark after Theorem 1).  With
@@ -277,7 +277,7 @@ def rho_condition(design: Design, ab: AgentBarrier, delta: float = 0.0,
 
 
 def nonempty(design: Design, ab: AgentBarrier) -> Check:
-    """theory.md §1.4 rule 5 (the paper's Assumption 1): in every mode the set reached as
+    """docs/method.md §1.4 rule 5 (the paper's Assumption 1): in every mode the set reached as
     gamma_j -> gamma_inf^j keeps a non-empty interior, i.e. some xbar has
 
         -(1/eta) ln sum_{j active} exp(-eta (h_j(xbar) - gamma_inf^j)) > 0,
@@ -322,12 +322,12 @@ def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
     if paper.branch == "delta>2sqrt(ab)":
         corr = fixedtime.corrected_first_branch(t.alpha, t.beta, t.mu, delta, an.k)
         out["paper_corrected"] = {"T": corr.T, "eps_max": corr.D_bound, "k": an.k,
-                                  "note": "eq. (T) first branch corrected (theory.md §5.2)"}
+                                  "note": "eq. (T) first branch corrected (docs/method.md §5.2)"}
     return out
 
 
 def guarantee(ab: AgentBarrier, T: float, level: float) -> dict:
-    """What the fixed-time result implies for the task (theory.md §1.5).
+    """What the fixed-time result implies for the task (docs/method.md §1.5).
 
     After ``T`` the closed loop keeps ``H >= -level``; since ``b_j >= H`` that gives
     ``h_j(t*_j) >= gamma_j(t*_j) - level`` at each deadline reached after ``T``: a lower bound

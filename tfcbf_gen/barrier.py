@@ -1,6 +1,6 @@
 r"""Barrier synthesis: each agent's task becomes a TFCBF ``H^k(xbar_k, t)`` (Steps A, B, C).
 
-Step A (theory.md §1; Lindemann & Dimarogonas, Steps A-C).  Every term ``j`` of the lowered
+Step A (docs/method.md §1; Lindemann & Dimarogonas, Steps A-C).  Every term ``j`` of the lowered
 task (:mod:`tfcbf_gen.lowering`) gets the barrier
 
     b_j(xbar, t) = h_j(xbar) - gamma_j(t),
@@ -10,7 +10,7 @@ with ``h_j`` the (concave) predicate function and ``gamma_j`` increasing to ``ga
     exponential:  gamma(t) = (gamma_0 - gamma_inf) e^{-l t} + gamma_inf
     linear:       gamma(t) = gamma_inf + (gamma_0 - gamma_inf) max(0, 1 - t / t*)
 
-Parameters, theory.md §1.4-§1.5 (``r_j = sup_xbar h_j`` over the analysis domain):
+Parameters, docs/method.md §1.4-§1.5 (``r_j = sup_xbar h_j`` over the analysis domain):
 
     gamma_inf = gamma_inf_fraction * r_j                    (< r_j: C(t) stays non-empty)
     gamma_0   = gamma0_fraction * r_j                       (init = "fixed_time": no x0)
@@ -21,7 +21,7 @@ Parameters, theory.md §1.4-§1.5 (``r_j = sup_xbar h_j`` over the analysis doma
 A term whose deadline is ``t* = 0`` (``G[0,b]``, the left part of an until) gets the constant
 ``gamma = gamma_inf``: it can be met from x0 only if x0 already satisfies it.
 
-Step B (the paper's eq. (barrier); theory.md §3.1): the smooth minimum over the active terms,
+Step B (the paper's eq. (barrier); docs/method.md §3.1): the smooth minimum over the active terms,
 evaluated in the shifted, overflow-free form with the *active mask* ``mask_j in {0, 1}``:
 
     bt_j = b_j + (1 - mask_j) BIG,      m = min_j bt_j,
@@ -180,7 +180,7 @@ def _has_agent(node) -> bool:
 
 
 def predicate_expr(pred: Predicate, form: str):
-    """The predicate function h as used by the barrier (theory.md §1.1)."""
+    """The predicate function h as used by the barrier (docs/method.md §1.1)."""
     if form == "squared":
         sq = _squared_form(pred)
         if sq is not None:
@@ -223,7 +223,7 @@ def domain_box(spec: Spec, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarr
 
 
 def _gamma_parameters(term: Term, r: float, h0: float, p: int, agent: Agent, where: str):
-    """(gamma_0, gamma_inf, l) of one term: the rules of theory.md §1.4-§1.5."""
+    """(gamma_0, gamma_inf, l) of one term: the rules of docs/method.md §1.4-§1.5."""
     opts, eta = agent.barrier, agent.tuning.eta
     gi = opts.gamma_inf_fraction * r
     if gi <= opts.r_des:
@@ -255,7 +255,7 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
     where = f"agents[{agent.index}].task"
     terms = lower(agent)
     if tstar_override:
-        # the parts of an until share one t* (theory.md §2): moving one F[t*,t*] psi2 term
+        # the parts of an until share one t* (docs/method.md §2): moving one F[t*,t*] psi2 term
         # moves every psi2 term and the end of G[0,t*] psi1 of that operator
         until: dict[int, float] = {}
         for i, t in enumerate(terms):
@@ -283,7 +283,7 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
         if term.tstar <= 0 and h0[j] < gi:
             warnings.append(f"{agent.name}: '{term.text}' must hold from t = 0 but x0 violates "
                             f"its margin (h(x0) = {h0[j]:.4g} < gamma_inf = {gi:.4g}); only "
-                            "least violation is guaranteed for it (theory.md §1.5)")
+                            "least violation is guaranteed for it (docs/method.md §1.5)")
         if term.role.startswith("U"):
             warnings.append(f"{agent.name}: the until of operator {term.operator + 1} is "
                             "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
@@ -324,7 +324,7 @@ def _common_tstar(a: float, b: float, *choices) -> float:
 
 
 def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
-    """Eventually terms that two agents share get one common t* (theory.md §7.2).
+    """Eventually terms that two agents share get one common t* (docs/method.md §7.2).
 
     Two terms are "the same" when their predicate functions agree on random states of the
     whole team (||p1 + g1 - p2|| and ||p2 - g1 - p1|| are).  The common t* is the

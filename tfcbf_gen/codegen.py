@@ -1,4 +1,4 @@
-"""C code generation: a self-contained controller folder per spec (architecture.md §7).
+"""C code generation: a self-contained controller folder per spec (docs/c_api.md).
 
 Only what depends on the spec is generated: the CasADi functions (barrier and dynamics per
 agent, the team's plant for simulators), dimension macros and constant data.  The QP and the

@@ -323,7 +323,8 @@ class NumpyBackend(Backend):
 
 class CasadiBackend(Backend):
     """CasADi SX column vectors.  ``norm`` is smoothed, ``sqrt(|e|^2 + smoothing)``, so that
-    barriers stay C^1 where ``e = 0`` (theory.md §1.1); ``smoothing = 0`` gives the plain norm."""
+    barriers stay C^1 where ``e = 0`` (docs/method.md §1.1); ``smoothing = 0`` gives the plain
+    norm."""
 
     def __init__(self, smoothing: float = 0.0):
         import casadi as ca

@@ -12,7 +12,7 @@ Two families of numbers are computed here.
 **The paper's closed forms** (:func:`paper_bounds`), exactly as printed: eq. (T) for the
 time bound ``T_k``, eq. (D) for the set ``D_k`` and Proposition 1 / eq. (D3) for
 ``eps_max`` (so that ``H >= -eps_max`` after ``T_k``).  Some of them are not valid bounds
-(theory.md §5.1, §5.2); :func:`paper_bounds` documents which, and
+(docs/method.md §5.1, §5.2); :func:`paper_bounds` documents which, and
 :func:`corrected_first_branch`, :func:`equality_branch` and
 :func:`corrected_equality_branch` give the repaired versions.
 
@@ -207,7 +207,7 @@ def paper_bounds(
 
     ``b <= c`` are the *positive* roots of ``a1 s^2 - a3 s + a2``, as the Lemma states.
 
-    Validity (theory.md §5.1/§5.2, checked numerically in ``tests/test_fixedtime.py``):
+    Validity (docs/method.md §5.1/§5.2, checked numerically in ``tests/test_fixedtime.py``):
 
     * first branch: **not a valid bound.**  With positive roots, ``T`` is the time of the
       sign-flipped system ``Vdot = -a1 V^b1 - a2 V^b2 - a3 V`` down to ``V = 1``; e.g.
@@ -250,7 +250,7 @@ def paper_bounds(
 def corrected_first_branch(
     alpha: float, beta: float, mu: float, delta: float, k: float = 1.1
 ) -> BranchBound:
-    r"""Valid replacement of the first branch of eq. (T) (theory.md §5.2 item 1).
+    r"""Valid replacement of the first branch of eq. (T) (docs/method.md §5.2 item 1).
 
     For ``a3 > 2 sqrt(a1 a2)`` let ``r1 < r2`` be the positive roots of
     ``a1 s^2 - a3 s + a2`` and ``s1 = max(1, k r2)``, ``k > 1``.  For ``V >= 1``,
@@ -460,7 +460,7 @@ def exact_bounds(
     *,
     target: float | None = None,
 ) -> ExactBounds:
-    r"""``V*``, the target ``V_t`` and the uniform time ``T(V_t)`` (theory.md §5.3).
+    r"""``V*``, the target ``V_t`` and the uniform time ``T(V_t)`` (docs/method.md §5.3).
 
     ``V_t = target_factor * V*`` unless ``target`` is given (it must exceed ``V*``).  For
     ``a3 <= 0``: ``V* = 0``, default ``V_t = 0``, and
@@ -489,7 +489,7 @@ def design_gains(
 ) -> tuple[float, float]:
     r"""Gains ``alpha = beta = s`` with ``target_factor V*(s) <= eps_des`` and ``T(s) <= T_des``.
 
-    ``T(s) = exact_bounds(s, s, mu, a3, target_factor).T`` (theory.md §5.3).
+    ``T(s) = exact_bounds(s, s, mu, a3, target_factor).T`` (docs/method.md §5.3).
 
     * ``V*(s)`` decreases strictly in ``s`` (``f`` grows pointwise), so the residual
       condition is ``s >= s_eps = a3 / (v^b1 + v^b2)``, ``v = eps_des / target_factor``.

@@ -1,17 +1,17 @@
 """Lowering a task into barrier *terms*: one term per predicate and temporal obligation.
 
-Each operator of ``phi_k`` becomes Step-A terms ``b_j = h_j - gamma_j(t)`` (theory.md §1):
+Each operator of ``phi_k`` becomes Step-A terms ``b_j = h_j - gamma_j(t)`` (docs/method.md §1):
 
 * ``G[a,b] psi``: one "always" term per predicate of ``psi``; deadline ``t* = a``, removed
   at ``b`` (the paper's switching rule, Section II-C).
 * ``F[a,b] psi``: one "eventually" term per predicate; ``t*`` chosen in ``[a,b]`` by
   ``eventually_time``; removed at ``b`` (the paper) or at ``t*`` (``deactivate_eventually``).
 * ``psi1 U[a,b] psi2``: encoded as ``G[0,t*] psi1 & F[t*,t*] psi2`` with one ``t*`` in
-  ``[a,b]``; both parts are removed at ``t*`` (theory.md §2).  This is sufficient, not
+  ``[a,b]``; both parts are removed at ``t*`` (docs/method.md §2).  This is sufficient, not
   necessary, for the until.
 
 A conjunction inside one operator is split into one term per predicate with the same
-interval, so that Steps B and C treat it (theory.md §1.1, second option).  A term is active
+interval, so that Steps B and C treat it (docs/method.md §1.1, second option).  A term is active
 on the closed interval ``[0, s_j]`` (``s_j`` its deactivation instant), matching the closed
 interval of its operator; removing a term only raises ``H`` (Step C).
 """

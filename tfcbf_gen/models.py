@@ -12,7 +12,7 @@ Built-in models:
                                                [L,  L,          L        ]].
 
   The rows of ``B`` are orthogonal, ``B B^T = diag(3/2, 3/2, 3 L^2)``, hence
-  ``(B^T)^{-1} = diag(2/3, 2/3, 1/(3 L^2)) B`` exactly (theory.md §7.1); that form is used.
+  ``(B^T)^{-1} = diag(2/3, 2/3, 1/(3 L^2)) B`` exactly (docs/method.md §7.1); that form is used.
 * ``custom``: ``f`` and ``g`` given as expressions over the state names, the spec's
   constants and the model's ``params``.
 

@@ -1,11 +1,11 @@
 r"""The per-agent QP of a TFCBF controller: exact solver, OSQP reference, KKT check.
 
-Problem (theory.md §6.2; architecture.md §8). The paper's QP (Sharifi &
+Problem (docs/method.md §6.2; docs/method.md §6). The paper's QP (Sharifi &
 Dimarogonas, Section III, subsection "QP based formulation") is ``min 1/2 z^T z``
 over ``z = (u_k, eps_k)`` subject to the fixed-time CBF constraint, i.e.
 ``q_i = 1``, ``p = 1``, no input bounds. The tool generalises it to diagonal
 input weights, a slack weight ``p`` (the spec's ``slack_weight``, which must be
-large, theory.md §6.3), a nominal input and a box::
+large, docs/method.md §6.3), a nominal input and a box::
 
     min_{u, eps}  1/2 sum_i q_i (u_i - unom_i)^2 + 1/2 p eps^2
     s.t.          a . u + eps >= c,   lb_i <= u_i <= ub_i,   eps >= 0

@@ -1,8 +1,9 @@
 """Reading and checking a spec file (TOML) into an immutable :class:`Spec`.
 
 Every problem raises :class:`~tfcbf_gen.errors.SpecError` naming the TOML path
-(``agents[1].x0``) and what is wrong.  The format is documented in the README and in
-``specs/paper_example.toml``; unknown keys are refused so that typos do not pass silently.
+(``agents[1].x0``) and what is wrong.  The format is documented in docs/spec.md (every
+section and key) and by example in ``specs/paper_example.toml``; unknown keys are refused so
+that typos do not pass silently.
 """
 
 from __future__ import annotations
@@ -45,7 +46,7 @@ class Tuning:
 
 @dataclass(frozen=True)
 class BarrierOptions:
-    """Construction choices of Step A (theory.md §1.6), overridable per agent."""
+    """Construction choices of Step A (docs/method.md §1.6), overridable per agent."""
 
     gamma: str = "exponential"  # "exponential" | "linear"
     init: str = "fixed_time"  # "fixed_time" | "lindemann"
@@ -284,7 +285,7 @@ def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
             x = number(v, w)
             if not 0 < x < 1:
                 raise SpecError(w, f"must lie in (0, 1) so that gamma_inf < r_j keeps C(t) "
-                                   f"non-empty (theory.md §1.4 rule 3), got {x!r}")
+                                   f"non-empty (docs/method.md §1.4 rule 3), got {x!r}")
             values[key] = x
         elif key == "gamma0_fraction":
             x = number(v, w)

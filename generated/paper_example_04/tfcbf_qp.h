@@ -1,10 +1,10 @@
 /*
  * tfcbf_qp.h - exact solver for the per-agent QP of a TFCBF controller.
  *
- * Problem (theory.md section 6.2). The paper's QP (Sharifi & Dimarogonas,
+ * Problem (docs/method.md §6.2). The paper's QP (Sharifi & Dimarogonas,
  * Section III, subsection "QP based formulation": min 1/2 z'z) is the case
  * q_i = 1, p = 1, no input bounds; here p is the spec's slack_weight, which
- * must be large (theory.md section 6.3). With z = (u, eps), u in R^m:
+ * must be large (docs/method.md §6.3). With z = (u, eps), u in R^m:
  *
  *     min_{u, eps}  1/2 sum_i q_i (u_i - unom_i)^2 + 1/2 p eps^2
  *     s.t.          a.u + eps >= c,   lb_i <= u_i <= ub_i,   eps >= 0
