@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import api, barrier, c_harness, reports
+from tfcbf_gen import api, barrier, c_harness, columns, reports
 from tfcbf_gen.sim import simulate
 from tfcbf_gen.spec import load_spec, parse_spec
 from tfcbf_gen.trajio import read_csv
@@ -54,7 +54,7 @@ def test_small_team_python_and_c_closed_loops_agree(tmp_path):
     py = simulate(design, {k: v.value for k, v in deltas.items()}, "tiny")
     c = c_harness.run_c(design, deltas, tmp_path / "c.csv")
     again = read_csv(tmp_path / "c.csv")
-    assert list(again.columns) == py.columns()
+    assert list(again.columns) == py.columns() == columns.spec_columns(spec)  # one schema
     assert len(py.t) == spec.steps + 1 == len(c.column("t"))
     assert np.array_equal(c.column("t"), py.t)
     for a in spec.agents:

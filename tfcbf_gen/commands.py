@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from . import analysis, api, c_harness, codegen, reports
+from . import columns as schema
 from .errors import CheckFailed, SpecError, TfcbfError
 from .spec import Spec
 
@@ -113,8 +114,7 @@ def _read_trajectory(trajectory):
 def _check_columns(table, spec: Spec, filename: str) -> None:
     """The trajectory has every column the spec's agents need."""
     for a in spec.agents:
-        needed = ([f"{a.name}.x{i}" for i in range(a.model.n)]
-                  + [f"{a.name}.u{i}" for i in range(a.model.m)] + [f"{a.name}.H", f"{a.name}.eps"])
+        needed = schema.agent_columns(a.name, a.model.n, a.model.m)
         missing = [c for c in needed if c not in table.columns]
         if missing:
             exc = SpecError("line 1", f"the trajectory has no column {missing[0]!r} (agent "

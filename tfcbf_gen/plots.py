@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +38,7 @@ from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
 from matplotlib.path import Path as MplPath
 
+from . import columns as schema
 from .errors import EnvironmentProblem, TfcbfError
 from .trajio import Table
 
@@ -49,7 +49,6 @@ if TYPE_CHECKING:  # pragma: no cover
 
 DPI = 120
 H_CLIP = 1e6  # H above this (or not finite) is not drawn
-_COLUMN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\.(x\d+|u\d+|H|eps)")
 _INPUT_UNITS = {"omnidirectional": "wheel rate [rad/s]", "single_integrator": "velocity [m/s]"}
 
 
@@ -113,7 +112,7 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
 
 def _read(data, spec) -> tuple[np.ndarray, list[_Series]]:
     if isinstance(data, Table):
-        return np.asarray(data.column("t"), dtype=float), _table_series(data, spec)
+        return np.asarray(data.column(schema.TIME), dtype=float), _table_series(data, spec)
     if hasattr(data, "t") and hasattr(data, "x"):
         return np.asarray(data.t, dtype=float), _trajectory_series(data, spec)
     raise TypeError(f"expected a trajio.Table or a sim.Trajectory, got {type(data).__name__}")
@@ -122,7 +121,7 @@ def _read(data, spec) -> tuple[np.ndarray, list[_Series]]:
 def _agent_names(table: Table) -> list[str]:
     names: list[str] = []
     for c in table.columns:
-        m = _COLUMN.fullmatch(c)
+        m = schema.COLUMN.fullmatch(c)
         if m and m.group(1) not in names:
             names.append(m.group(1))
     return names
@@ -132,8 +131,8 @@ def _table_series(table: Table, spec) -> list[_Series]:
     names = [a.name for a in spec.agents] if spec is not None else _agent_names(table)
     out = []
     for name in names:
-        opt = {k: table.column(f"{name}.{k}") if f"{name}.{k}" in table.columns else None
-               for k in ("H", "eps")}
+        opt = {k: table.column(col) if col in table.columns else None
+               for k, col in (("H", schema.barrier(name)), ("eps", schema.slack(name)))}
         out.append(_series(name, table.block(name, "x"), table.block(name, "u"),
                            opt["H"], opt["eps"], spec))
     return out
@@ -191,7 +190,7 @@ def _barriers(t, series, eps_max: Mapping[str, float], switching,
         ax.set_title(f"barrier $H^{{{s.name}}}(t)$")
         ax.set_ylabel("H")
         if s.H is None:
-            _no_data(ax, f"no column {s.name}.H")
+            _no_data(ax, f"no column {schema.barrier(s.name)}")
             continue
         H = np.asarray(s.H, dtype=float)
         shown = np.where(np.isfinite(H) & (H <= H_CLIP), H, np.nan)

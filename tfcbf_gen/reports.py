@@ -11,6 +11,7 @@ import math
 from pathlib import Path
 
 from . import analysis, api, c_harness
+from . import columns as schema
 from .printer import format_number, to_text
 
 # Python vs C closed-loop tolerances on the states (issue targets): exact QP on both sides,
@@ -173,7 +174,7 @@ def compare_data(spec, qp: str = "tiny") -> dict:
         n = a.name
         err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
         err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
-        hp, hc = py.H[n], c.column(f"{n}.H")
+        hp, hc = py.H[n], c.column(schema.barrier(n))
         both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
         with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
             err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))

@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
+from . import columns as schema
 from .errors import Location, SpecError
 from .expr import NUMPY, evaluate
 from .printer import format_number, to_text
@@ -101,7 +102,7 @@ def robustness(spec: Spec, data: "Table | Trajectory") -> dict[str, AgentRobustn
 
 
 def robustness_json(result: Mapping[str, AgentRobustness]) -> dict:
-    """The ``robustness --json`` document (architecture.md §6); non-finite values -> null."""
+    """The ``robustness --json`` document (docs/pipeline.md §5); non-finite values -> null."""
     return {"agents": {
         name: {"robustness": _json_number(r.robustness),
                "satisfied": r.satisfied,
@@ -129,14 +130,14 @@ def _table_states(spec: Spec, table: Table) -> tuple[np.ndarray, dict[str, np.nd
     where = table.path or "trajectory"
     states = {}
     for a in spec.agents:
-        names = [f"{a.name}.x{i}" for i in range(a.model.n)]
+        names = schema.states(a.name, a.model.n)
         missing = [c for c in names if c not in table.columns]
         if missing:
             raise SpecError(where, f"the trajectory has no column '{missing[0]}': agent "
                                    f"'{a.name}' has {a.model.n} states, columns "
                                    f"{names[0]} .. {names[-1]} are needed")
         states[a.name] = np.column_stack([table.column(c) for c in names])
-    return np.asarray(table.column("t"), dtype=float), states
+    return np.asarray(table.column(schema.TIME), dtype=float), states
 
 
 def _trajectory_states(spec: Spec, traj) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -6,7 +6,7 @@ At ``t_i = i dt`` every agent ``k`` reads the states of ``V_k``, solves its QP a
     xdot_k = f_k(x_k) + g_k(x_k) u_k + c_k(x),
 
 is integrated over the period with one classical RK4 step (or one Euler step).  ``c_k`` is
-the plant-only coupling of ``[coupling]`` (theory.md §7.3), unknown to the controllers:
+the plant-only coupling of ``[coupling]`` (docs/method.md §7.3), unknown to the controllers:
 
     repulsion:  c_k(x) = sum_{j != k} gain (p_k - p_j) exp(-|p_k - p_j|^2 / sigma^2)
                 on the position components, 0 elsewhere.
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from . import columns as schema
 from .barrier import Design, xbar_map
 from .controller import Controller
 from .fastfn import Evaluator
@@ -75,12 +76,7 @@ class Trajectory:
     seconds: float = 0.0  # wall time of the run
 
     def columns(self) -> list[str]:
-        cols = ["t"]
-        for a in self.spec.agents:
-            cols += [f"{a.name}.x{i}" for i in range(a.model.n)]
-            cols += [f"{a.name}.u{i}" for i in range(a.model.m)]
-            cols += [f"{a.name}.H", f"{a.name}.eps"]
-        return cols
+        return schema.spec_columns(self.spec)
 
     def matrix(self) -> np.ndarray:
         parts = [self.t[:, None]]

@@ -1,8 +1,8 @@
-"""Trajectory CSV files (architecture.md §6).
+"""Trajectory CSV files (docs/pipeline.md §5).
 
-Header row, then one row per controller sample ``t = 0, dt, ..., horizon``.  Columns: ``t``,
-then for each agent ``A`` in spec order ``A.x0 .. A.x{n-1}``, ``A.u0 .. A.u{m-1}``, ``A.H``,
-``A.eps``.  Numbers are written with ``repr`` (shortest round-trip text of the double), so a
+Header row, then one row per controller sample ``t = 0, dt, ..., horizon``; the columns are
+those of :mod:`tfcbf_gen.columns`.  Numbers are written with ``repr`` (shortest round-trip
+text of the double), so a
 file read back gives the same doubles.  The C harness writes ``%.17g``, which reads back to
 the same doubles too.
 """
@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import columns as schema
 from .errors import EnvironmentProblem, SpecError, TfcbfError
 
 
@@ -31,15 +32,9 @@ class Table:
     def column(self, name: str) -> np.ndarray:
         return self.data[:, self.columns.index(name)]
 
-    def agents(self) -> list[str]:
-        """Agent names in column order (from the ``A.H`` columns)."""
-        return [c[:-2] for c in self.columns if c.endswith(".H")]
-
     def block(self, agent: str, kind: str) -> np.ndarray:
         """The ``x`` or ``u`` columns of ``agent`` as an (N, k) array."""
-        cols = [i for i, c in enumerate(self.columns)
-                if c.startswith(f"{agent}.{kind}") and c[len(agent) + 2:].isdigit()]
-        return self.data[:, cols]
+        return self.data[:, schema.block_indices(self.columns, agent, kind)]
 
 
 def _fmt(v: float) -> str:
@@ -85,7 +80,7 @@ def read_csv(path: str | Path) -> Table:
         raise SpecError("", "the trajectory file is empty")
     first, header = lines[0]
     columns = tuple(c.strip() for c in header.split(","))
-    if not columns or columns[0] != "t" or len(set(columns)) != len(columns):
+    if not columns or columns[0] != schema.TIME or len(set(columns)) != len(columns):
         raise SpecError(f"line {first}", "the header must start with 't' and name each column "
                                          "once")
     rows = []

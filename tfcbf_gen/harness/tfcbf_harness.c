@@ -6,10 +6,13 @@
  * the team plant xdot = F(x, u) (coupling included) is integrated over the period with one
  * classical RK4 step (or Euler), with the same operation order as the Python code.
  *
- * Output: the trajectory CSV of architecture.md §6 on stdout (or the file given as the
- * first argument), %.17g, which reads back to the same doubles.
+ * Output: the trajectory CSV (docs/pipeline.md §5.1) on stdout, or in the file given as the
+ * first argument, %.17g, which reads back to the same doubles.  The header spells the
+ * columns of tfcbf_gen/columns.py (t, then A.x<i>, A.u<i>, A.H, A.eps per agent); the tests
+ * compare it with that module.
  *
- * Build: see harness/Makefile (TEAM_HEADER and TEAM name the generated team).
+ * Build: see Makefile here (TFCBF_TEAM_HEADER names the generated team header and
+ * TFCBF_TEAM its tfcbf_team object).
  */
 #include <stdio.h>
 #include <stdlib.h>
