@@ -25,9 +25,11 @@ from .errors import TfcbfError
 from .fastfn import Evaluator
 from .models import dynamics_function
 from .qp import make_qp
+from .status import Status
 
-STATUS_OK = 0
-STATUS_INACTIVE = 1  # no active term: the task is discharged, u = 0
+STATUS_OK = Status.OK
+# no active term: the task is discharged; u = the point of the input box closest to 0
+STATUS_INACTIVE = Status.INACTIVE
 
 
 def rho(r: float, alpha: float, beta: float, g1: float, g2: float) -> float:

@@ -46,7 +46,7 @@ bounds and ``unom = 0`` this is ``lam = max(0, c) / (sum a_i^2/q_i + 1/p)``;
 Bit-for-bit parity. :func:`solve_tiny` uses Python floats and the same
 floating-point operations in the same order as the C (double build), so the two
 agree bitwise; change them together. Error codes are those of
-``runtime/tfcbf_types.h`` (``STATUS_*`` here); bad input raises :class:`QPError`
+``runtime/tfcbf_types.h`` (``STATUS_*`` here, read by :mod:`tfcbf_gen.status`); bad input raises :class:`QPError`
 carrying the code the C function returns.
 
 Extension. A second halfspace (e.g. an inter-agent collision CBF) breaks the
@@ -68,6 +68,7 @@ from typing import Sequence
 import numpy as np
 
 from .errors import TfcbfError
+from .status import MESSAGES, Status
 
 __all__ = [
     "QPSolution",
@@ -90,26 +91,16 @@ __all__ = [
     "STATUS_MESSAGES",
 ]
 
-# Mirror of enum tfcbf_status (runtime/tfcbf_types.h) and tfcbf_status_message.
-STATUS_OK = 0
-STATUS_INACTIVE = 1
-STATUS_ERR_ARG = -1
-STATUS_ERR_NONFINITE = -2
-STATUS_ERR_WEIGHT = -3
-STATUS_ERR_BOUNDS = -4
-STATUS_ERR_NUMERIC = -5
-STATUS_ERR_EVAL = -6
-
-STATUS_MESSAGES = {
-    STATUS_OK: "ok",
-    STATUS_INACTIVE: "ok, no barrier term active",
-    STATUS_ERR_ARG: "bad argument (NULL pointer or dimension <= 0)",
-    STATUS_ERR_NONFINITE: "non-finite input",
-    STATUS_ERR_WEIGHT: "weight not positive",
-    STATUS_ERR_BOUNDS: "inconsistent input bounds",
-    STATUS_ERR_NUMERIC: "non-finite result",
-    STATUS_ERR_EVAL: "function evaluation failed",
-}
+# The runtime's status codes (tfcbf_gen.status reads them from tfcbf_types.h).
+STATUS_OK = Status.OK
+STATUS_INACTIVE = Status.INACTIVE
+STATUS_ERR_ARG = Status.ERR_ARG
+STATUS_ERR_NONFINITE = Status.ERR_NONFINITE
+STATUS_ERR_WEIGHT = Status.ERR_WEIGHT
+STATUS_ERR_BOUNDS = Status.ERR_BOUNDS
+STATUS_ERR_NUMERIC = Status.ERR_NUMERIC
+STATUS_ERR_EVAL = Status.ERR_EVAL
+STATUS_MESSAGES = MESSAGES
 
 _INF = math.inf
 

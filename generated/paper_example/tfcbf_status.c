@@ -1,6 +1,7 @@
 /*
  * tfcbf_status.c - messages for the status codes of tfcbf_types.h.
- * The texts are mirrored in tfcbf_gen/qp.py (STATUS_MESSAGES).
+ * tfcbf_gen/status.py reads these texts and the codes of tfcbf_types.h: keep one
+ * case label and one return of a string literal per code.
  */
 #include "tfcbf_types.h"
 

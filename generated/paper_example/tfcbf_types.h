@@ -19,8 +19,8 @@
  * Status codes
  *   0 is success, positive values are non-error conditions, negative values
  *   are errors. tfcbf_status_message() (tfcbf_status.c) maps each code to a
- *   constant string. The Python mirror is tfcbf_gen.qp (STATUS_* constants);
- *   a test keeps the two in step.
+ *   constant string. tfcbf_gen/status.py reads this enum (keep the
+ *   `TFCBF_NAME = value,` form), so Python and C cannot disagree.
  */
 #ifndef TFCBF_TYPES_H
 #define TFCBF_TYPES_H
