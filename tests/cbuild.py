@@ -12,6 +12,8 @@ import shutil
 import subprocess
 from pathlib import Path
 
+from tfcbf_gen import buildflags
+
 ROOT = Path(__file__).resolve().parents[1]
 RUNTIME_DIR = ROOT / "tfcbf_gen" / "runtime"
 
@@ -118,11 +120,10 @@ def runtime_sources(*names: str) -> list[Path]:
 
 # ------------------------------------------------------------------ generated folders
 
-# Flags of the generated folders (the Makefile's STRICT and CASADI_FLAGS, plus -Werror).
-STRICT_FLAGS = ["-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Werror", "-Wconversion",
-                "-Wshadow"]
-CASADI_FLAGS = ["-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Wno-unused-parameter",
-                "-Werror"]
+# Flags of the generated folders (tfcbf_gen.buildflags, rendered into their build files),
+# plus -Werror.
+STRICT_FLAGS = [*buildflags.STRICT, "-Werror"]
+CASADI_FLAGS = [*buildflags.CASADI, "-Werror"]
 
 
 def require_compiler(name: str) -> str:

@@ -93,14 +93,31 @@ def test_no_make_is_an_environment_problem(spec, tmp_path):
     assert not (tmp_path / "c.csv").exists()
 
 
-def test_an_unusable_output_is_reported_under_its_own_name(spec, tmp_path):
+def test_an_output_path_through_a_file_is_bad_input_named_after_it(spec, tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder\n")
     out = blocker / "t.csv"
     r = run("simulate", spec, "-o", out)
-    assert r.returncode == 4, r.stderr
+    assert r.returncode == 2, r.stderr
     assert r.stderr.startswith(f"{out}: error: cannot write the trajectory CSV"), r.stderr
     assert blocker.read_text() == "not a folder\n"
+
+
+def test_a_full_disk_is_an_environment_problem_named_after_the_output(spec, tmp_path,
+                                                                       monkeypatch, capsys):
+    import errno
+
+    from tfcbf_gen import trajio
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(trajio.os, "replace", full)
+    out = tmp_path / "t.csv"
+    assert cli.main(["simulate", str(spec), "-o", str(out)]) == 4
+    err = capsys.readouterr().err
+    assert err.startswith(f"{out}: error: cannot write the trajectory CSV: No space left"), err
+    assert not out.exists() and list(tmp_path.iterdir()) == [spec]
 
 
 def test_plot_draws_the_figures_of_simulate_plots(spec, tmp_path):

@@ -868,7 +868,9 @@ def test_output_that_is_a_file_is_a_clean_error(small_spec_path, tmp_path):
         r = _finish(p)
         assert r.returncode == 2, f"{key}: exit {r.returncode}\n{r.stdout}{r.stderr}"
         assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
-        assert r.stderr.startswith(f"{small_spec_path}: error: "), r.stderr
+        # named after the output (README "Exit codes"), the spec only when it says which
+        named = f"{target / 'sub'}: error: " if key == "below" else f"{small_spec_path}: error: "
+        assert r.stderr.startswith(named), r.stderr
         assert str(target) in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert r.stdout == ""
     assert target.read_text() == "precious\n"

@@ -15,7 +15,7 @@ import subprocess
 from pathlib import Path
 
 from . import barrier, codegen
-from .errors import Diverged, EnvironmentProblem, TfcbfError
+from .errors import Diverged, EnvironmentProblem, TfcbfError, output_error
 
 
 # The harness exits 1 when a controller step returns an error status or the plant becomes
@@ -76,8 +76,7 @@ def run_c(design: barrier.Design, delta, out: Path):
             raise EnvironmentProblem(f"the C harness failed: {proc.stderr.strip()}")
         os.replace(tmp, out)
     except OSError as exc:
-        raise EnvironmentProblem(f"cannot write the trajectory CSV: {exc.strerror or exc}",
-                                 filename=str(out)) from None
+        raise output_error(exc, out, "the trajectory CSV") from None
     finally:
         tmp.unlink(missing_ok=True)
     return read_csv(out)

@@ -24,7 +24,7 @@ EXIT_CODES = {
        "WHERE: WHAT",
     3: "internal error (a bug: one line; TFCBF_DEBUG=1 shows the traceback)",
     4: "environment problem: no make or C compiler, the C harness failed to build or run, an "
-       "output file cannot be written",
+       "output cannot be written (permissions, full or read-only disk)",
     5: "the closed loop diverged: the simulated state became non-finite or a controller "
        "returned an error status (the spec is valid, its closed loop is not)",
     130: "interrupted (Ctrl-C)",

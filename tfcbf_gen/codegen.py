@@ -24,10 +24,10 @@ from string import Template
 
 import casadi as ca
 
-from . import __version__
+from . import __version__, buildflags
 from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design, xbar_map
-from .errors import EnvironmentProblem, TfcbfError
+from .errors import TfcbfError, output_error
 from .models import dynamics_function
 from .sim import plant_function
 
@@ -195,8 +195,12 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     files[f"{name}_team.c"] = _team_code(design, codes, plant).encode()
     for rt in RUNTIME_FILES:
         files[rt] = _runtime(rt)
-    files["Makefile"] = _template("Makefile.in").substitute(name=name).encode()
-    files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(name=name).encode()
+    files["Makefile"] = _template("Makefile.in").substitute(
+        name=name, strict_flags=buildflags.make_words(buildflags.STRICT),
+        casadi_flags=buildflags.make_words(buildflags.CASADI)).encode()
+    files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(
+        name=name, cmake_strict_flags=buildflags.cmake_words(buildflags.STRICT),
+        cmake_casadi_flags=buildflags.cmake_words(buildflags.CASADI)).encode()
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
 
@@ -228,8 +232,7 @@ def write_folder(files: dict[str, bytes], out: Path) -> None:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
     except OSError as exc:
-        raise EnvironmentProblem(f"cannot create the folder: {exc.strerror or exc}",
-                                 filename=str(out)) from None
+        raise output_error(exc, out, "the folder") from None
     old = None
     try:
         umask = os.umask(0)
@@ -247,8 +250,7 @@ def write_folder(files: dict[str, bytes], out: Path) -> None:
         if old is not None and old.exists() and not out.exists():
             os.replace(old, out)  # put the previous folder back
         if isinstance(exc, OSError):
-            raise EnvironmentProblem(f"cannot write the folder: {exc.strerror or exc}",
-                                     filename=str(out)) from None
+            raise output_error(exc, out, "the folder") from None
         raise
     if old is not None:
         shutil.rmtree(old)

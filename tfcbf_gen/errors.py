@@ -12,6 +12,7 @@ and exits with code 2; no traceback ever reaches the user for a spec error.
 
 from __future__ import annotations
 
+import errno
 from dataclasses import dataclass
 
 
@@ -100,6 +101,21 @@ class EnvironmentProblem(TfcbfError):
     def __init__(self, what: str, filename: str | None = None):
         super().__init__(what)
         self.filename = filename
+
+
+# A path that runs through a file, or names a folder where a file is needed: the argument
+# is wrong (exit 2).  Any other OSError on an output (permissions, a full or read-only
+# disk, I/O) is the machine's (exit 4).
+_BAD_PATH_ERRNOS = frozenset({errno.ENOTDIR, errno.EEXIST, errno.EISDIR, errno.ENAMETOOLONG})
+
+
+def output_error(exc: OSError, path, what: str) -> TfcbfError:
+    """The error for ``exc`` raised while writing the output ``path``, named after it:
+    "PATH: error: cannot write WHAT: REASON"."""
+    cls = TfcbfError if exc.errno in _BAD_PATH_ERRNOS else EnvironmentProblem
+    err = cls(f"cannot write {what}: {exc.strerror or exc}")
+    err.filename = str(path)
+    return err
 
 
 class Diverged(TfcbfError):

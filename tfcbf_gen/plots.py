@@ -39,7 +39,7 @@ from matplotlib.markers import MarkerStyle
 from matplotlib.path import Path as MplPath
 
 from . import columns as schema
-from .errors import EnvironmentProblem, TfcbfError
+from .errors import TfcbfError, output_error
 from .trajio import Table
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -94,8 +94,7 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # e.g. a file of that name
-        raise EnvironmentProblem(f"cannot create the figure folder: {exc.strerror or exc}",
-                                 filename=str(out)) from None
+        raise output_error(exc, out, "the figure folder") from None
     figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching,
                                           fixed_time or {})),
                ("paths.png", _paths(t, series, heading_every)),

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import columns as schema
-from .errors import EnvironmentProblem, SpecError, TfcbfError
+from .errors import SpecError, TfcbfError, output_error
 
 
 @dataclass(frozen=True)
@@ -54,17 +54,18 @@ def write_csv(path: str | Path, columns: list[str], data: np.ndarray) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".csv", dir=path.parent)
     except OSError as exc:
-        raise EnvironmentProblem(f"cannot write the trajectory CSV: {exc.strerror or exc}",
-                                 filename=str(path)) from None
+        raise output_error(exc, path, "the trajectory CSV") from None
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(",".join(columns) + "\n")
             for row in data:
                 fh.write(",".join(_fmt(v) for v in row) + "\n")
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise output_error(exc, path, "the trajectory CSV") from None
         raise
 
 

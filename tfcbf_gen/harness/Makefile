@@ -6,9 +6,13 @@ NAME ?= $(notdir $(abspath $(GEN)))
 BUILD ?= build/$(NAME)
 CC ?= cc
 CFLAGS ?= -O2
-# -ffp-contract=off: no fused multiply-add, so the C loop computes what the Python loop does.
-STRICT = -std=c99 -ffp-contract=off -Wall -Wextra -Wpedantic -Wshadow
-CASADI_FLAGS = -std=c99 -ffp-contract=off -Wall -Wextra -Wno-unused-parameter
+# The flags of the generated folder's own Makefile (rendered from tfcbf_gen/buildflags.py;
+# -ffp-contract=off: no fused multiply-add, so the C loop computes what the Python loop does).
+STRICT := $(shell sed -n 's/^STRICT = //p' $(GEN)/Makefile)
+CASADI_FLAGS := $(shell sed -n 's/^CASADI_FLAGS = //p' $(GEN)/Makefile)
+ifeq ($(strip $(STRICT)),)
+$(error $(GEN)/Makefile has no STRICT flags: GEN must be a folder written by tfcbf-gen generate)
+endif
 
 HERE := $(dir $(abspath $(lastword $(MAKEFILE_LIST))))
 STRICT_SRC = $(GEN)/$(NAME).c $(GEN)/$(NAME)_team.c $(GEN)/tfcbf_step.c $(GEN)/tfcbf_qp.c \
