@@ -25,6 +25,7 @@ from string import Template
 import casadi as ca
 
 from . import __version__, buildflags
+from .jsonio import to_json
 from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design, xbar_map
 from .errors import TfcbfError, output_error
@@ -129,10 +130,6 @@ def _team_code(design: Design, codes: list[AgentCode], plant: ca.Function) -> st
         **_sizes(plant))
 
 
-def _json_number(v: float):
-    return None if not math.isfinite(v) else v
-
-
 def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
     spec = design.spec
     agents = []
@@ -147,8 +144,8 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
             "delta": code.delta.value, "delta_method": code.delta.method,
             "alpha": t.alpha, "beta": t.beta, "mu": t.mu, "eta": t.eta, "c_tilde": t.c_tilde,
             "slack_weight": t.slack_weight, "input_weight": list(a.input_weight),
-            "u_min": [_json_number(v) for v in a.u_min],
-            "u_max": [_json_number(v) for v in a.u_max],
+            "u_min": list(a.u_min),
+            "u_max": list(a.u_max),
             "switching": list(b.switching),
             "terms": [{"predicate": d.term.text, "h": d.h_text, "role": d.term.role,
                        "interval": [d.term.a, d.term.b], "tstar": d.tstar,
@@ -163,7 +160,7 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
            "coupling": {"model": spec.coupling.model, "gain": spec.coupling.gain,
                         "sigma": spec.coupling.sigma},
            "agents": agents, "files": sorted(files)}
-    return json.dumps(doc, sort_keys=True, indent=2) + "\n"
+    return to_json(doc) + "\n"
 
 
 def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str, bytes]:

@@ -1,4 +1,4 @@
-"""Report formatting: the text and data each command prints, and the one JSON writer.
+"""Report formatting: the text and data each command prints (JSON through :mod:`jsonio`).
 
 Everything here returns strings or JSON-ready dicts and never prints; the command bodies in
 :mod:`tfcbf_gen.commands` decide where the output goes.
@@ -6,30 +6,17 @@ Everything here returns strings or JSON-ready dicts and never prints; the comman
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 from . import analysis, api, c_harness
 from . import columns as schema
+from .jsonio import to_json
 from .printer import format_number, to_text
 
 # Python vs C closed-loop tolerances on the states (issue targets): exact QP on both sides,
 # or OSQP on the Python side.
 TOLERANCE = {"tiny": 1e-9, "osqp": 1e-5}
-
-
-def to_json(data) -> str:
-    """Standard JSON (sorted keys): NaN and infinities, which JSON cannot carry, become null."""
-    def clean(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        return v
-    return json.dumps(clean(data), sort_keys=True, indent=2, allow_nan=False)
 
 
 # ------------------------------------------------------------------------------ check

@@ -42,6 +42,7 @@ import numpy as np
 from . import columns as schema
 from .errors import Location, SpecError
 from .expr import NUMPY, evaluate
+from .jsonio import json_ready
 from .printer import format_number, to_text
 from .spec import Agent, Spec
 from .syntax import Always, Eventually, Interval, Name, Predicate, Psi, Until
@@ -103,16 +104,12 @@ def robustness(spec: Spec, data: "Table | Trajectory") -> dict[str, AgentRobustn
 
 def robustness_json(result: Mapping[str, AgentRobustness]) -> dict:
     """The ``robustness --json`` document (docs/pipeline.md §5); non-finite values -> null."""
-    return {"agents": {
-        name: {"robustness": _json_number(r.robustness),
+    return json_ready({"agents": {
+        name: {"robustness": r.robustness,
                "satisfied": r.satisfied,
-               "operators": [{"text": o.text, "robustness": _json_number(o.robustness)}
+               "operators": [{"text": o.text, "robustness": o.robustness}
                              for o in r.operators]}
-        for name, r in result.items()}}
-
-
-def _json_number(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
+        for name, r in result.items()}})
 
 
 # ------------------------------------------------------------------------ reading states
