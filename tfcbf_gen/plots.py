@@ -11,7 +11,8 @@ writes into ``DIR``
 * ``paths.png``: the planar paths of the agents with a two-component position ``p`` (without
   a spec: the columns ``A.x0``, ``A.x1``), start (circle) and end (square) markers, heading
   triangles every ``heading_every`` seconds for robots with an orientation state (the
-  omnidirectional model's ``theta``), equal axes (the paper's Fig. 2).
+  omnidirectional model's ``theta``), equal axes (the paper's Fig. 2); with a design, the
+  task regions of :mod:`tfcbf_gen.plot_tasks` (goal discs, and relative discs at t*).
 * ``inputs.png``: the inputs of each agent over time; the y-range leaves out the extreme
   0.5 % at each end (early spikes would squash the rest), and says so with the peak.
 * ``slack.png``: the slack ``eps_k`` of each agent over time.
@@ -97,7 +98,7 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
         raise output_error(exc, out, "the figure folder") from None
     figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching,
                                           fixed_time or {})),
-               ("paths.png", _paths(t, series, heading_every)),
+               ("paths.png", _paths(t, series, heading_every, _regions(design, t, series))),
                ("inputs.png", _inputs(t, series)),
                ("slack.png", _slack(t, series))]
     paths = []
@@ -250,10 +251,18 @@ def _heading_marker(theta: float) -> MarkerStyle:
     return MarkerStyle(MplPath(verts, codes))
 
 
-def _paths(t, series, heading_every: float) -> Figure:
+def _regions(design, t, series) -> list:
+    """The task discs (:mod:`tfcbf_gen.plot_tasks`) when a design is given."""
+    if design is None:
+        return []
+    from .plot_tasks import task_regions
+    return task_regions(design, t, {s.name: s.x for s in series})
+
+
+def _paths(t, series, heading_every: float, regions=()) -> Figure:
     fig = _figure(7.0, 6.5)
     ax = fig.subplots()
-    ax.set_title("paths")
+    ax.set_title("paths and task regions" if regions else "paths")
     drawn = 0
     for k, s in enumerate(series):
         if s.position is None:
@@ -275,7 +284,11 @@ def _paths(t, series, heading_every: float) -> Figure:
     if not drawn:
         _no_data(ax, "no planar positions in the data")
         return fig
-    proxies = [Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", label="start"),
+    colours = {s.name: f"C{k % 10}" for k, s in enumerate(series)}
+    from .plot_tasks import draw_regions
+    region_entries = draw_regions(ax, regions, colours) if regions else []
+    _path_limits(ax, series, regions)
+    proxies = region_entries + [Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", label="start"),
                Line2D([], [], color="0.3", marker="s", ls="none", label="end")]
     if any(s.heading is not None and s.position is not None for s in series):
         proxies.append(Line2D([], [], color="0.3", marker=_heading_marker(0.0), ms=11, ls="none",
@@ -288,6 +301,27 @@ def _paths(t, series, heading_every: float) -> Figure:
     ax.grid(alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+def _path_limits(ax, series, regions) -> None:
+    """The view: every path and every goal disc, padded by 8 %; relative discs (which can be
+    large, e.g. 7.7 m) are clipped rather than allowed to shrink the paths."""
+    xs, ys = [], []
+    for s in series:
+        if s.position is not None:
+            xs.append(s.x[:, s.position[0]])
+            ys.append(s.x[:, s.position[1]])
+    for r in regions:
+        if not r.relative:
+            xs.append(np.array([r.centre[0] - r.radius, r.centre[0] + r.radius]))
+            ys.append(np.array([r.centre[1] - r.radius, r.centre[1] + r.radius]))
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
+    if x.size == 0 or y.size == 0:
+        return
+    pad = 0.08 * max(float(np.ptp(x)), float(np.ptp(y)), 1.0)
+    ax.set_xlim(float(x.min()) - pad, float(x.max()) + pad)
+    ax.set_ylim(float(y.min()) - pad, float(y.max()) + pad)
 
 
 def _inputs(t, series) -> Figure:
