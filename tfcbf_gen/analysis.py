@@ -319,7 +319,7 @@ def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
     out = {"paper": {"branch": paper.branch, "eps_max": paper.eps_max, "T": paper.T},
            "exact": {"V_star": exact.V_star, "target": exact.target, "T": exact.T}}
     out["guarantee"] = guarantee(ab, exact.T, exact.target)
-    if paper.branch == "delta>2sqrt(ab)":
+    if paper.branch == fixedtime.BRANCH_ABOVE:
         corr = fixedtime.corrected_first_branch(t.alpha, t.beta, t.mu, delta, an.k)
         out["paper_corrected"] = {"T": corr.T, "eps_max": corr.D_bound, "k": an.k,
                                   "note": "eq. (T) first branch corrected (docs/method.md §5.2)"}
@@ -334,12 +334,12 @@ def guarantee(ab: AgentBarrier, T: float, level: float) -> dict:
     on the predicate's robustness.  Satisfaction is guaranteed when every deadline comes
     after ``T`` and every such bound is >= 0; otherwise only least violation is."""
     margins = []
-    late = []
+    before_T = []  # deadlines the fixed-time bound does not reach in time
     for d in ab.terms:
         if d.tstar < T:
-            late.append(d.term.text)
+            before_T.append(d.term.text)
         margins.append(d.gamma(d.tstar) - level)
     worst = min(margins)
     return {"first_deadline": min(d.tstar for d in ab.terms), "T": T,
-            "deadlines_before_T": late, "worst_margin": worst,
-            "satisfaction_guaranteed": not late and worst >= 0}
+            "deadlines_before_T": before_T, "worst_margin": worst,
+            "satisfaction_guaranteed": not before_T and worst >= 0}

@@ -16,7 +16,6 @@ Nothing is evaluated as Python code: each node type maps to one backend method.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Callable, Mapping
@@ -382,6 +381,3 @@ def evaluate(node: Expr, backend: Backend, lookup: Callable[[Expr], object]):
         return left / right
     return left ** right
 
-
-def is_finite_number(value) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

@@ -40,7 +40,7 @@ from matplotlib.markers import MarkerStyle
 from matplotlib.path import Path as MplPath
 
 from . import columns as schema
-from .errors import TfcbfError, output_error
+from .errors import output_error
 from .trajio import Table
 
 if TYPE_CHECKING:  # pragma: no cover

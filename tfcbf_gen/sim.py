@@ -12,7 +12,7 @@ the plant-only coupling of ``[coupling]`` (docs/method.md §7.3), unknown to the
                 on the position components, 0 elsewhere.
 
 The C harness (``tfcbf_gen/harness/tfcbf_harness.c``) implements the same scheme with the same
-operation order; :mod:`tfcbf_gen.compare` checks that the two agree.
+operation order; :func:`tfcbf_gen.reports.compare_data` (``tfcbf-gen compare``) checks that the two agree.
 """
 
 from __future__ import annotations

@@ -399,14 +399,14 @@ def _agents(raw: list, constants, tuning: Tuning, barrier: BarrierOptions,
 
 
 def _bounds(a: dict, where: str, m: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    def side(key: str, sign: float) -> tuple[float, ...] | None:
+    def side(key: str) -> tuple[float, ...] | None:
         if key not in a:
             return None
         v = a[key]
         w = f"{where}.{key}"
         return numbers(v, w, m) if isinstance(v, list) else (number(v, w),) * m
 
-    lo, hi = side("u_min", -1.0), side("u_max", 1.0)
+    lo, hi = side("u_min"), side("u_max")
     if hi is not None and lo is None and not isinstance(a["u_max"], list):
         if hi[0] <= 0:
             raise SpecError(f"{where}.u_max", f"a scalar u_max bounds |u_i| and must be > 0, "

@@ -6,6 +6,12 @@
 
 #include "tfcbf_qp.h"
 
+/* No fused multiply-add, as in tfcbf_qp.c: the assembly of a and c must round as the
+ * Python reference does (the build files also pass -ffp-contract=off). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
 int tfcbf_mask(int p, const tfcbf_real *deactivation, tfcbf_real t, tfcbf_real *mask)
 {
     int j;
