@@ -50,7 +50,7 @@ import numpy as np
 
 from .errors import SpecError
 from .expr import CasadiBackend, evaluate
-from .lowering import Term, lower, switching_instants
+from .lowering import Kind, Role, Term, lower, switching_instants
 from .optim import maximise
 from .printer import to_text
 from .spec import Agent, Spec
@@ -259,12 +259,12 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
         # moves every psi2 term and the end of G[0,t*] psi1 of that operator
         until: dict[int, float] = {}
         for i, t in enumerate(terms):
-            if t.role == "U:right" and tstar_override.get(i) is not None:
+            if t.role is Role.UNTIL_RIGHT and tstar_override.get(i) is not None:
                 until.setdefault(t.operator, tstar_override[i])
         terms = tuple(
             replace(t, deactivation=until[t.operator])
-            if t.role == "U:left" and t.operator in until
-            else _with_tstar(t, until.get(t.operator) if t.role == "U:right"
+            if t.role is Role.UNTIL_LEFT and t.operator in until
+            else _with_tstar(t, until.get(t.operator) if t.role is Role.UNTIL_RIGHT
                              else tstar_override.get(i), agent)
             for i, t in enumerate(terms))
     backend = CasadiBackend(agent.barrier.smoothing)
@@ -284,7 +284,7 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
             warnings.append(f"{agent.name}: '{term.text}' must hold from t = 0 but x0 violates "
                             f"its margin (h(x0) = {h0[j]:.4g} < gamma_inf = {gi:.4g}); only "
                             "least violation is guaranteed for it (docs/method.md §1.5)")
-        if term.role.startswith("U"):
+        if term.role.is_until:
             warnings.append(f"{agent.name}: the until of operator {term.operator + 1} is "
                             "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
     t, mask = ca.SX.sym("t"), ca.SX.sym("mask", p)
@@ -306,8 +306,8 @@ def _with_tstar(term: Term, tstar: float | None, agent: Agent) -> Term:
     if tstar is None or tstar == term.tstar:
         return term
     off = term.deactivation
-    if term.kind == "eventually" and (agent.barrier.deactivate_eventually == "tstar"
-                                      or term.role == "U:right"):
+    if term.kind is Kind.EVENTUALLY and (agent.barrier.deactivate_eventually == "tstar"
+                                         or term.role is Role.UNTIL_RIGHT):
         off = tstar
     return Term(term.operator, term.role, term.predicate, term.kind, term.a, term.b, tstar, off)
 
@@ -336,7 +336,7 @@ def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
     found: list[tuple[np.ndarray, Agent, int, Term]] = []
     for agent in spec.agents:
         for i, term in enumerate(lower(agent)):
-            if term.kind != "eventually":
+            if term.kind is not Kind.EVENTUALLY:
                 continue
             h = evaluate(predicate_function(term.predicate), CasadiBackend(), lookup)
             fn = ca.Function("h", [xs], [h])

@@ -19,18 +19,40 @@ interval of its operator; removing a term only raises ``H`` (Step C).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 from .printer import to_text
 from .spec import Agent, BarrierOptions
 from .syntax import Always, Eventually, Predicate, Until
 
 
+class Role(StrEnum):
+    """Which part of which operator a term comes from (printed by ``check``, in the
+    manifest as ``role``)."""
+
+    ALWAYS = "G"
+    EVENTUALLY = "F"
+    UNTIL_LEFT = "U:left"  # G[0,t*] psi1 of an until
+    UNTIL_RIGHT = "U:right"  # F[t*,t*] psi2 of an until
+
+    @property
+    def is_until(self) -> bool:
+        return self in (Role.UNTIL_LEFT, Role.UNTIL_RIGHT)
+
+
+class Kind(StrEnum):
+    """What a term asks: ``gamma >= r_des`` on ``[t*, s]`` (always) or at ``t*`` (eventually)."""
+
+    ALWAYS = "always"
+    EVENTUALLY = "eventually"
+
+
 @dataclass(frozen=True)
 class Term:
     operator: int  # index of the operator in the task
-    role: str  # "G", "F", "U:left" (G[0,t*] psi1) or "U:right" (F[t*,t*] psi2)
+    role: Role
     predicate: Predicate
-    kind: str  # "always" (gamma >= r_des on [t*, s]) or "eventually" (at t*)
+    kind: Kind
     a: float  # interval of the operator
     b: float
     tstar: float  # the deadline: gamma_j(t*) >= r_des
@@ -54,15 +76,17 @@ def lower(agent: Agent) -> tuple[Term, ...]:
     for i, op in enumerate(agent.task.operators):
         a, b = op.interval.a, op.interval.b
         if isinstance(op, Always):
-            terms += [Term(i, "G", p, "always", a, b, a, b) for p in op.psi]
+            terms += [Term(i, Role.ALWAYS, p, Kind.ALWAYS, a, b, a, b) for p in op.psi]
         elif isinstance(op, Eventually):
             ts = eventually_time(a, b, opts.eventually_time)
             off = ts if opts.deactivate_eventually == "tstar" else b
-            terms += [Term(i, "F", p, "eventually", a, b, ts, off) for p in op.psi]
+            terms += [Term(i, Role.EVENTUALLY, p, Kind.EVENTUALLY, a, b, ts, off)
+                      for p in op.psi]
         elif isinstance(op, Until):
             ts = eventually_time(a, b, opts.eventually_time)
-            terms += [Term(i, "U:left", p, "always", a, b, 0.0, ts) for p in op.left]
-            terms += [Term(i, "U:right", p, "eventually", a, b, ts, ts) for p in op.right]
+            terms += [Term(i, Role.UNTIL_LEFT, p, Kind.ALWAYS, a, b, 0.0, ts) for p in op.left]
+            terms += [Term(i, Role.UNTIL_RIGHT, p, Kind.EVENTUALLY, a, b, ts, ts)
+                      for p in op.right]
     return tuple(terms)
 
 
