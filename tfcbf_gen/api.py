@@ -13,12 +13,18 @@ are in :mod:`tfcbf_gen.reports`, the C closed loop in :mod:`tfcbf_gen.c_harness`
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
+from typing import Mapping
 
 from . import analysis, barrier, codegen
+from .errors import TfcbfError
 from .spec import Spec, load_spec
 
-__all__ = ["load_spec", "build", "deltas", "simulate", "generate", "robustness"]
+__all__ = ["load_spec", "build", "deltas", "simulate", "generate", "robustness", "DeltaLike"]
+
+
+DeltaLike = Mapping[str, "float | analysis.DeltaEstimate"]
 
 
 def _spec(spec: Spec | str | Path) -> Spec:
@@ -36,28 +42,49 @@ def _design(x) -> barrier.Design:
 
 def deltas(design: barrier.Design, qp: str = "tiny") -> dict[str, analysis.DeltaEstimate]:
     """The delta_k each controller uses (the spec's number or [analysis].delta_method)."""
-    return analysis.resolve_deltas(design, qp)
+    return analysis.resolve_deltas(_design(design), qp)
 
 
-def simulate(design, qp: str = "tiny", delta: dict[str, float] | None = None, progress=False):
-    """Python closed loop; ``delta`` defaults to :func:`deltas`."""
+def _estimates(design: barrier.Design, delta: DeltaLike | None,
+               qp: str) -> dict[str, analysis.DeltaEstimate]:
+    """``delta`` as DeltaEstimates for every agent (numbers become method "given")."""
+    if delta is None:
+        return deltas(design, qp)
+    out = {}
+    for a in design.spec.agents:
+        if a.name not in delta:
+            raise TfcbfError(f"delta has no value for agent {a.name!r}")
+        v = delta[a.name]
+        if not isinstance(v, analysis.DeltaEstimate):
+            v = analysis.DeltaEstimate("given", float(v), "passed to the library")
+        if v.value is None or not math.isfinite(v.value) or v.value < 0:
+            raise TfcbfError(f"delta of agent {a.name!r} must be a finite number >= 0, "
+                             f"got {v.value!r}")
+        out[a.name] = v
+    return out
+
+
+def simulate(design, qp: str = "tiny", delta: DeltaLike | None = None, progress: bool = False):
+    """Python closed loop (:class:`tfcbf_gen.sim.Trajectory`); ``delta`` maps each agent to
+    a number or a DeltaEstimate, by default :func:`deltas`."""
     from .sim import simulate as run
     design = _design(design)
-    if delta is None:
-        delta = {k: v.value for k, v in deltas(design, qp).items()}
-    return run(design, delta, qp, progress=progress)
+    d = _estimates(design, delta, qp)
+    return run(design, {k: v.value for k, v in d.items()}, qp, progress=progress)
 
 
-def generate(design, out: str | Path | None = None,
-             delta: dict[str, analysis.DeltaEstimate] | None = None) -> Path:
-    """Write the C controller folder (default ``generated/<name>``); returns its path."""
+def generate(design, out: str | Path | None = None, delta: DeltaLike | None = None) -> Path:
+    """Write the C controller folder (default ``generated/<name>``); returns its path.
+    ``delta`` as for :func:`simulate`."""
     design = _design(design)
     out = Path(out) if out is not None else Path("generated") / design.spec.name
-    files = codegen.generate_files(design, delta or deltas(design))
+    files = codegen.generate_files(design, _estimates(design, delta, "tiny"))
     codegen.write_folder(files, out)
     return out
 
 
 def robustness(spec, trajectory):
+    """STL robustness of each agent's task on ``trajectory`` (a Trajectory or a CSV Table):
+    ``{agent: AgentRobustness}`` (:mod:`tfcbf_gen.robustness`)."""
     from .robustness import robustness as rob
     return rob(_spec(spec), trajectory)
