@@ -16,7 +16,9 @@ Nothing is evaluated as Python code: each node type maps to one backend method.
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
+from functools import singledispatch
 from enum import Enum
 from typing import Callable, Mapping
 
@@ -91,15 +93,20 @@ def _shape_name(shape: int) -> str:
     return "a scalar" if shape == 0 else f"a vector of {shape} components"
 
 
+@singledispatch
 def analyse(node: Expr, scope: Scope) -> Info:
-    """Check ``node`` against ``scope``; return its shape, curvature and the agents it reads."""
-    return _ANALYSE[type(node)](node, scope)
+    """Check ``node`` against ``scope``; return its shape, curvature and the agents it reads.
+    One function per node type (registered below), like every walk over the tree that
+    depends on the node's type (printer.to_text, robustness, evaluate)."""
+    raise TypeError(f"not an expression node: {type(node).__name__}")
 
 
+@analyse.register
 def _a_num(node: Num, scope: Scope) -> Info:
     return Info(0, Curvature.CONST, frozenset())
 
 
+@analyse.register
 def _a_name(node: Name, scope: Scope) -> Info:
     if node.name in scope.variables:
         return Info(scope.variables[node.name], Curvature.AFFINE, frozenset())
@@ -114,6 +121,7 @@ def _a_name(node: Name, scope: Scope) -> Info:
     raise scope.error(node, f"unknown name '{node.name}'{hint}")
 
 
+@analyse.register
 def _a_agent(node: AgentRef, scope: Scope) -> Info:
     if node.agent not in scope.agents:
         known = ", ".join(sorted(scope.agents)) or "none"
@@ -126,6 +134,7 @@ def _a_agent(node: AgentRef, scope: Scope) -> Info:
     return Info(outputs[node.output], Curvature.AFFINE, frozenset({node.agent}))
 
 
+@analyse.register
 def _a_index(node: Index, scope: Scope) -> Info:
     base = analyse(node.base, scope)
     if base.shape == 0:
@@ -136,6 +145,7 @@ def _a_index(node: Index, scope: Scope) -> Info:
     return Info(0, base.curvature, base.agents)
 
 
+@analyse.register
 def _a_vector(node: Vector, scope: Scope) -> Info:
     infos = [analyse(item, scope) for item in node.items]
     curv = Curvature.CONST
@@ -146,6 +156,7 @@ def _a_vector(node: Vector, scope: Scope) -> Info:
     return Info(len(infos), curv, frozenset().union(*(i.agents for i in infos)))
 
 
+@analyse.register
 def _a_neg(node: Neg, scope: Scope) -> Info:
     inner = analyse(node.operand, scope)
     return Info(inner.shape, inner.curvature.negate(), inner.agents)
@@ -165,6 +176,7 @@ def _scaled(info: Info, factor) -> Curvature:
         else Curvature.UNKNOWN
 
 
+@analyse.register
 def _a_binop(node: BinOp, scope: Scope) -> Info:
     left, right = analyse(node.left, scope), analyse(node.right, scope)
     agents = left.agents | right.agents
@@ -213,6 +225,7 @@ def _a_binop(node: BinOp, scope: Scope) -> Info:
     return Info(0, Curvature.UNKNOWN, agents)
 
 
+@analyse.register
 def _a_call(node: Call, scope: Scope) -> Info:
     if node.func not in FUNCTIONS:
         known = ", ".join(sorted(FUNCTIONS))
@@ -249,12 +262,6 @@ def _a_call(node: Call, scope: Scope) -> Info:
     if f == "exp":  # convex and nondecreasing
         return Info(shape, Curvature.CONVEX if c.is_convex else Curvature.UNKNOWN, agents)
     return Info(shape, Curvature.UNKNOWN, agents)  # sin, cos
-
-
-_ANALYSE: dict[type, Callable[[Expr, Scope], Info]] = {
-    Num: _a_num, Name: _a_name, AgentRef: _a_agent, Index: _a_index, Vector: _a_vector,
-    Neg: _a_neg, BinOp: _a_binop, Call: _a_call,
-}
 
 
 def _const_value(node: Expr, scope: Scope) -> np.ndarray:
@@ -354,30 +361,49 @@ class CasadiBackend(Backend):
 NUMPY = NumpyBackend()
 
 
+@singledispatch
 def evaluate(node: Expr, backend: Backend, lookup: Callable[[Expr], object]):
     """Fold ``node`` with ``backend``; ``lookup`` gives the value of a Name or AgentRef."""
-    t = type(node)
-    if t is Num:
-        return backend.num(node.value)
-    if t is Name or t is AgentRef:
-        return lookup(node)
-    if t is Index:
-        return backend.index(evaluate(node.base, backend, lookup), node.index)
-    if t is Vector:
-        return backend.vector([evaluate(i, backend, lookup) for i in node.items])
-    if t is Neg:
-        return -evaluate(node.operand, backend, lookup)
-    if t is Call:
-        return backend.call(node.func, [evaluate(a, backend, lookup) for a in node.args])
-    left = evaluate(node.left, backend, lookup)
-    right = evaluate(node.right, backend, lookup)
-    if node.op == "+":
-        return left + right
-    if node.op == "-":
-        return left - right
-    if node.op == "*":
-        return left * right
-    if node.op == "/":
-        return left / right
-    return left ** right
+    raise TypeError(f"not an expression node: {type(node).__name__}")
+
+
+@evaluate.register
+def _e_num(node: Num, backend: Backend, lookup):
+    return backend.num(node.value)
+
+
+@evaluate.register(Name)
+@evaluate.register(AgentRef)
+def _e_lookup(node, backend: Backend, lookup):
+    return lookup(node)
+
+
+@evaluate.register
+def _e_index(node: Index, backend: Backend, lookup):
+    return backend.index(evaluate(node.base, backend, lookup), node.index)
+
+
+@evaluate.register
+def _e_vector(node: Vector, backend: Backend, lookup):
+    return backend.vector([evaluate(i, backend, lookup) for i in node.items])
+
+
+@evaluate.register
+def _e_neg(node: Neg, backend: Backend, lookup):
+    return -evaluate(node.operand, backend, lookup)
+
+
+@evaluate.register
+def _e_call(node: Call, backend: Backend, lookup):
+    return backend.call(node.func, [evaluate(a, backend, lookup) for a in node.args])
+
+
+_BINOPS = {"+": operator.add, "-": operator.sub, "*": operator.mul, "/": operator.truediv,
+           "^": operator.pow}
+
+
+@evaluate.register
+def _e_binop(node: BinOp, backend: Backend, lookup):
+    return _BINOPS[node.op](evaluate(node.left, backend, lookup),
+                            evaluate(node.right, backend, lookup))
 
