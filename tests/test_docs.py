@@ -98,3 +98,13 @@ def test_no_pointer_leads_outside_the_repository():
             if m.group(1) not in headings:
                 bad.append(f"{rel}: names docs/method.md §{m.group(1)}")
     assert not bad, "\n".join(bad)
+
+
+def test_ci_runs_exactly_the_readme_test_command():
+    readme = (ROOT / "README.md").read_text()
+    setup = readme.split("## Set-up", 1)[1].split("\n## ", 1)[0]
+    commands = [line.strip() for line in setup.splitlines() if line.startswith("    ")]
+    assert commands[0] == "bash scripts/setup.sh && make paper"
+    test_command = commands[1]
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert test_command in ci, (test_command, ci)
