@@ -7,6 +7,8 @@ Reads the sources with ``ast`` (nothing is imported), so it runs without CasADi:
 
 Every line is ``module -> the package modules it imports`` (at module level or inside a
 function; both count, since a function-level import still couples the two modules).
+Imports under ``if TYPE_CHECKING:`` are left out: they exist for type annotations only and
+are never executed.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ def imports(path: Path, modules: set[str]) -> set[str]:
     """The package modules that ``path`` imports (``from . import x``, ``from .x import y``,
     ``import tfcbf_gen.x``)."""
     found: set[str] = set()
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    for node in _runtime_nodes(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level == 0 and not base.startswith("tfcbf_gen"):
@@ -37,6 +39,19 @@ def imports(path: Path, modules: set[str]) -> set[str]:
                 if a.name.startswith("tfcbf_gen."):
                     found.add(a.name.split(".")[1])
     return (found & modules) - {path.stem}
+
+
+def _runtime_nodes(tree: ast.AST):
+    """Every node of ``tree`` except those under ``if TYPE_CHECKING:``."""
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, ast.If) and isinstance(node.test, ast.Name) \
+                and node.test.id == "TYPE_CHECKING":
+            stack.extend(node.orelse)
+            continue
+        yield node
+        stack.extend(ast.iter_child_nodes(node))
 
 
 def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:

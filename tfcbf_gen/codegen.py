@@ -24,13 +24,16 @@ from string import Template
 
 import casadi as ca
 
+from typing import TYPE_CHECKING
+
 from . import __version__, buildflags
-from .jsonio import to_json
-from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design, xbar_map
 from .errors import TfcbfError, output_error
-from .models import dynamics_function
-from .sim import plant_function
+from .jsonio import to_json
+from .models import dynamics_function, plant_function
+
+if TYPE_CHECKING:  # pragma: no cover - codegen reads .value and .method, nothing else
+    from .analysis import DeltaEstimate
 
 RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
                  "tfcbf_step.h", "tfcbf_step.c", "tfcbf_team.h")

@@ -16,18 +16,22 @@ Built-in models:
 * ``custom``: ``f`` and ``g`` given as expressions over the state names, the spec's
   constants and the model's ``params``.
 
-The plant-only coupling ``c_k(x)`` (``[coupling]``) is built in :func:`tfcbf_gen.sim.plant_function`.
+The plant-only coupling ``c_k(x)`` (``[coupling]``) is built in :func:`plant_function`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .expr import CasadiBackend, evaluate
 from .syntax import Expr
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .spec import Spec
 
 
 @dataclass(frozen=True)
@@ -127,3 +131,35 @@ def builtin(kind: str, params: dict[str, float]) -> Model:
     dim = int(params["dim"])
     return Model(kind, tuple(f"x{i}" for i in range(dim)), tuple(f"u{i}" for i in range(dim)),
                  (("p", tuple(range(dim))),), (("dim", float(dim)),))
+
+
+def plant_function(spec: "Spec"):
+    """``(x, u) -> xdot`` of the whole team, coupling included (stacked in spec order): the
+    plant of the simulators (Python and the generated ``<name>_plant.c``).  The coupling
+    ``c_k`` of ``[coupling] model = "repulsion"`` acts on the positions ``p``:
+    ``c_k = sum_{j != k} gain (p_k - p_j) exp(-|p_k - p_j|^2 / sigma^2)``; the controllers do
+    not know it."""
+    import casadi as ca
+    xs = [ca.SX.sym(f"x_{a.name}", a.model.n) for a in spec.agents]
+    us = [ca.SX.sym(f"u_{a.name}", a.model.m) for a in spec.agents]
+    rates = []
+    for a, x, u in zip(spec.agents, xs, us):
+        f, g = a.model.dynamics(x)
+        rates.append(f + ca.mtimes(g, u))
+    if spec.coupling.model == "repulsion":
+        c = spec.coupling
+        pos = [ca.vertcat(*[x[i] for i in a.model.output_indices("p")])
+               for a, x in zip(spec.agents, xs)]
+        for k, a in enumerate(spec.agents):
+            push = ca.SX.zeros(pos[k].shape[0], 1)
+            for j in range(len(spec.agents)):
+                if j != k:
+                    d = pos[k] - pos[j]
+                    push += c.gain * d * ca.exp(-ca.sumsqr(d) / (c.sigma * c.sigma))
+            idx = a.model.output_indices("p")
+            extra = ca.SX.zeros(a.model.n, 1)
+            for r, i in enumerate(idx):
+                extra[i] = push[r]
+            rates[k] = rates[k] + extra
+    return ca.Function(f"{spec.name}_plant", [ca.vertcat(*xs), ca.vertcat(*us)],
+                       [ca.densify(ca.vertcat(*rates))], ["x", "u"], ["xdot"])

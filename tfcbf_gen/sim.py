@@ -22,43 +22,16 @@ import sys
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from . import columns as schema
 from .barrier import Design, xbar_map
 from .controller import Controller
 from .fastfn import Evaluator
+from .models import plant_function  # noqa: F401 - also sim.plant_function, as before
 from .errors import Diverged
 from .qp import QPError
 from .spec import Spec
-
-
-def plant_function(spec: Spec) -> ca.Function:
-    """``(x, u) -> xdot`` of the whole team, coupling included (stacked in spec order)."""
-    xs = [ca.SX.sym(f"x_{a.name}", a.model.n) for a in spec.agents]
-    us = [ca.SX.sym(f"u_{a.name}", a.model.m) for a in spec.agents]
-    rates = []
-    for a, x, u in zip(spec.agents, xs, us):
-        f, g = a.model.dynamics(x)
-        rates.append(f + ca.mtimes(g, u))
-    if spec.coupling.model == "repulsion":
-        c = spec.coupling
-        pos = [ca.vertcat(*[x[i] for i in a.model.output_indices("p")])
-               for a, x in zip(spec.agents, xs)]
-        for k, a in enumerate(spec.agents):
-            push = ca.SX.zeros(pos[k].shape[0], 1)
-            for j in range(len(spec.agents)):
-                if j != k:
-                    d = pos[k] - pos[j]
-                    push += c.gain * d * ca.exp(-ca.sumsqr(d) / (c.sigma * c.sigma))
-            idx = a.model.output_indices("p")
-            extra = ca.SX.zeros(a.model.n, 1)
-            for r, i in enumerate(idx):
-                extra[i] = push[r]
-            rates[k] = rates[k] + extra
-    return ca.Function(f"{spec.name}_plant", [ca.vertcat(*xs), ca.vertcat(*us)],
-                       [ca.densify(ca.vertcat(*rates))], ["x", "u"], ["xdot"])
 
 
 @dataclass(frozen=True)
