@@ -78,9 +78,9 @@ def test_every_option_has_help_and_states_its_default():
 
 def test_help_lists_exit_codes_and_environment():
     for args in (["--help"], ["simulate", "--help"]):
-        out = run(*args).stdout
+        out = " ".join(run(*args).stdout.split())
         for code, meaning in cli.EXIT_CODES.items():
-            assert f"  {code:<4} {meaning}\n" in out, code
+            assert f" {code} {' '.join(meaning.split())} " in out, code
         for var in cli.ENVIRONMENT:
             assert var in out
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import textwrap
 
 from . import __version__
 from .errors import CheckFailed, SpecError, TfcbfError
@@ -38,10 +39,15 @@ ENVIRONMENT = {
 }
 
 
+def _table(rows: dict, key_width: int) -> str:
+    return "\n".join(textwrap.fill(v, 88, initial_indent=f"  {k:<{key_width}} ",
+                                    subsequent_indent=" " * (key_width + 3))
+                      for k, v in rows.items())
+
+
 def _epilog() -> str:
-    codes = "\n".join(f"  {k:<4} {v}" for k, v in EXIT_CODES.items())
-    env = "\n".join(f"  {k:<12} {v}" for k, v in ENVIRONMENT.items())
-    return f"exit codes:\n{codes}\n\nenvironment variables:\n{env}"
+    return (f"exit codes:\n{_table(EXIT_CODES, 4)}\n\n"
+            f"environment variables:\n{_table(ENVIRONMENT, 12)}")
 
 
 def _commands():
@@ -82,9 +88,10 @@ def cmd_plot(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="tfcbf-gen", epilog=_epilog(), formatter_class=argparse.RawDescriptionHelpFormatter,
-        description="Compile STL tasks of multi-agent systems into fixed-time convergent "
-                    "control barrier functions and embeddable C controllers.  "
-                    "`tfcbf-gen COMMAND --help` describes a command.")
+        description=textwrap.fill(
+            "Compile STL tasks of multi-agent systems into fixed-time convergent control "
+            "barrier functions and embeddable C controllers.  `tfcbf-gen COMMAND --help` "
+            "describes a command.", 88))
     p.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
