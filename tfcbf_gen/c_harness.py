@@ -69,7 +69,11 @@ def run_c(design: barrier.Design, delta, out: Path):
     tmp = out.with_name(f".{out.name}.tmp")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        proc = subprocess.run([str(exe), str(tmp)], capture_output=True, text=True)
+        try:
+            proc = subprocess.run([str(exe), str(tmp)], capture_output=True, text=True)
+        except OSError as exc:  # e.g. a damaged executable in the cache
+            raise EnvironmentProblem(f"cannot run the C harness {exe}: "
+                                     f"{exc.strerror or exc}") from None
         if proc.returncode == HARNESS_DIVERGED:
             raise Diverged(f"the C closed loop diverged: {proc.stderr.strip()}")
         if proc.returncode != 0:
