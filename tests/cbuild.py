@@ -271,3 +271,26 @@ def small_team_spec(name: str, description: str = "") -> str:
     """The TOML text of the small three-agent team the C tests share."""
     head = f'name = "{name}"\n' + (f'description = "{description}"\n' if description else "")
     return head + "\n" + _SMALL_TEAM_BODY
+
+
+_ONE_AGENT_BODY = """
+[time]
+horizon = 2.0
+dt = 0.1
+[defaults]
+delta = 0.1
+[analysis]
+delta_method = "fixed"
+[[agents]]
+name = "a"
+model = "single_integrator"
+params = { dim = 2 }
+x0 = [0.0, 0.0]
+u_max = 2.0
+task = "F[0,1.5](norm(a.p - [1, 0]) <= 0.5)"
+"""
+
+
+def one_agent_spec(name: str) -> str:
+    """A one-agent spec that builds and simulates in well under a second (fixed delta)."""
+    return f'name = "{name}"\n' + _ONE_AGENT_BODY

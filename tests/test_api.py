@@ -8,29 +8,15 @@ import pydoc
 import numpy as np
 import pytest
 
+import cbuild
+
 import tfcbf_gen
 from tfcbf_gen import api
 from tfcbf_gen.analysis import DeltaEstimate
 from tfcbf_gen.errors import TfcbfError
 from tfcbf_gen.spec import parse_spec
 
-SPEC = """
-name = "facade"
-[time]
-horizon = 2.0
-dt = 0.1
-[defaults]
-delta = 0.1
-[analysis]
-delta_method = "fixed"
-[[agents]]
-name = "a"
-model = "single_integrator"
-params = { dim = 2 }
-x0 = [0.0, 0.0]
-u_max = 2.0
-task = "F[0,1.5](norm(a.p - [1, 0]) <= 0.5)"
-"""
+SPEC = cbuild.one_agent_spec("facade")
 
 
 @pytest.fixture(scope="module")

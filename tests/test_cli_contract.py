@@ -13,29 +13,15 @@ from pathlib import Path
 
 import pytest
 
+import cbuild
+
 import tfcbf_gen
 from tfcbf_gen import cli
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "tfcbf_gen"]
 
-SPEC = """
-name = "contract"
-[time]
-horizon = 2.0
-dt = 0.1
-[defaults]
-delta = 0.1
-[analysis]
-delta_method = "fixed"
-[[agents]]
-name = "a"
-model = "single_integrator"
-params = { dim = 2 }
-x0 = [0.0, 0.0]
-u_max = 2.0
-task = "F[0,1.5](norm(a.p - [1, 0]) <= 0.5)"
-"""
+SPEC = cbuild.one_agent_spec("contract")
 
 
 def run(*args, env=None, cwd=None):
