@@ -53,9 +53,10 @@ def test_every_accepted_key_is_documented():
     assert not missing, f"keys the spec reader accepts but docs/spec.md does not list: {missing}"
 
 
-def test_every_key_of_the_example_specs_is_documented():
+def test_every_key_of_the_specs_in_the_repository_is_documented():
     keys: set[str] = set()
-    for path in sorted((ROOT / "specs").glob("*.toml")):
+    for path in sorted((ROOT / "specs").glob("*.toml")) + sorted(
+            (ROOT / "tests" / "specs").glob("*.toml")):
         _spec_keys(tomllib.loads(path.read_text()), keys)
     assert keys, "no spec found"
     assert not sorted(k for k in keys if not _documented(k))

@@ -66,7 +66,7 @@ def cmd_bounds(args) -> int:
 
 def cmd_simulate(args) -> int:
     return _commands().simulate(args.spec, backend=args.backend, qp=args.qp,
-                                output=args.output, plots=args.plots)
+                                output=args.output, plots=args.plots, as_json=args.json)
 
 
 def cmd_generate(args) -> int:
@@ -132,6 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plots", default=None, metavar="DIR",
                    help="also write the figures (those of `plot --spec`) to DIR "
                         "(default: no figures)")
+    s.add_argument("--json", action="store_true",
+                   help="print the run's summary (chatter per agent) as JSON instead of text "
+                        "(default: text)")
 
     s = command("generate", "write the C controller folder", cmd_generate)
     spec_arg(s)
