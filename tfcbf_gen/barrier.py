@@ -118,6 +118,9 @@ class AgentBarrier:
 
     @property
     def p(self) -> int:
+        """The number of terms, the paper's ``p_k``.  (The QP's slack weight is
+        ``Tuning.slack_weight``; it is called ``p`` only inside :mod:`tfcbf_gen.qp` and the C
+        solver, as in the QP's own formula.)"""
         return len(self.terms)
 
     def mask(self, t: float) -> np.ndarray:
