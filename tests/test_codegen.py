@@ -1,4 +1,4 @@
-"""The generated C folder (architecture.md §7) as a firmware engineer receives it.
+"""The generated C folder (docs/c_api.md) as a firmware engineer receives it.
 
 * contents: the documented files, the runtime copied unchanged, a manifest with sorted keys
   and relative paths; byte-for-byte reproducible (twice in one process, across processes
@@ -57,7 +57,7 @@ PAPER_DELTAS = {"r1": 1.345, "r2": 1.415, "r3": 1.415}
 PAPER04_DELTAS = {"r1": 1.2, "r2": 1.25, "r3": 1.3}
 SMALL_DELTAS = {"a": 0.5, "b": 0.5, "c": 0.5}
 
-# What firmware must never link (architecture.md §7, style.md "no malloc, no stdio, no
+# What firmware must never link (docs/c_api.md §1 and §5: "no malloc, no stdio, no
 # exit()"), with glibc's fortified and internal spellings.
 FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "exit",
              "abort", "fopen", "aligned_alloc", "posix_memalign", "alloca", "strdup",
@@ -181,7 +181,7 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
 
 def test_folder_has_the_documented_files(gen):
     name = gen.name
-    # architecture.md §7, and nothing beyond the team/plant files the harness uses.
+    # docs/c_api.md, and nothing beyond the team/plant files the harness uses.
     documented = {f"{name}.h", f"{name}.c", f"{name}_fns.c", f"{name}_fns.h", "tfcbf_qp.c",
                   "tfcbf_qp.h", "tfcbf_types.h", "CMakeLists.txt", "Makefile", "manifest.json"}
     assert documented <= set(gen.files)
@@ -828,7 +828,7 @@ def test_failed_generation_leaves_the_folder_untouched(small, small_spec_path, t
 
 def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_path, capsys,
                                                   monkeypatch):
-    """The disk fills up after a few files: exit 2 with the reason, old folder intact, the
+    """The disk fills up after a few files: exit 4 (environment) with the reason, old folder intact, the
     half-written new one removed."""
     out = tmp_path / "small_team"
     shutil.copytree(small.folder, out)
@@ -845,7 +845,7 @@ def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_pa
 
     monkeypatch.setattr(Path, "write_bytes", write_bytes)
     rc, stdout, err = _main(capsys, "generate", str(small_spec_path), "-o", str(out))
-    assert rc == 2, err
+    assert rc == 4, err
     assert "No space left on device" in err and "Traceback" not in err
     assert len(calls) == 5
     assert _snapshot(out) == before
@@ -876,7 +876,9 @@ def test_output_that_is_a_file_is_a_clean_error(small_spec_path, tmp_path):
         r = _finish(p)
         assert r.returncode == 2, f"{key}: exit {r.returncode}\n{r.stdout}{r.stderr}"
         assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
-        assert r.stderr.startswith(f"{small_spec_path}: error: "), r.stderr
+        # named after the output (README "Exit codes"), the spec only when it says which
+        named = f"{target / 'sub'}: error: " if key == "below" else f"{small_spec_path}: error: "
+        assert r.stderr.startswith(named), r.stderr
         assert str(target) in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert r.stdout == ""
     assert target.read_text() == "precious\n"

@@ -1,4 +1,4 @@
-"""C code generation: a self-contained controller folder per spec (architecture.md §7).
+"""C code generation: a self-contained controller folder per spec (docs/c_api.md).
 
 Only what depends on the spec is generated: the CasADi functions (barrier and dynamics per
 agent, the team's plant for simulators), dimension macros and constant data.  The QP and the
@@ -23,16 +23,19 @@ from importlib import resources
 from pathlib import Path
 from string import Template
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 
-from . import __version__
-from .analysis import DeltaEstimate
+from . import __version__, buildflags, firmware
 from .barrier import AgentBarrier, Design, xbar_map
-from . import firmware
 from .cfloat import MATH_MACROS, float_clean
-from .errors import TfcbfError
-from .models import dynamics_function
-from .sim import plant_function
+from .errors import TfcbfError, output_error
+from .jsonio import to_json
+from .models import dynamics_function, plant_function
+
+if TYPE_CHECKING:  # pragma: no cover - codegen reads .value and .method, nothing else
+    from .analysis import DeltaEstimate
 
 RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
                  "tfcbf_step.h", "tfcbf_step.c", "tfcbf_team.h")
@@ -166,10 +169,6 @@ def _team_code(design: Design, codes: list[AgentCode], plant: ca.Function) -> st
         **_sizes(f"{spec.name}_plant"))
 
 
-def _json_number(v: float):
-    return None if not math.isfinite(v) else v
-
-
 def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
     spec = design.spec
     agents = []
@@ -187,8 +186,8 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
             "slack_weight": t.slack_weight, "input_weight": list(a.input_weight),
             "constraint": t.constraint, "sampled_step": t.sampled_step,
             "curvature_function": f"{code.prefix}_curv",
-            "u_min": [_json_number(v) for v in a.u_min],
-            "u_max": [_json_number(v) for v in a.u_max],
+            "u_min": list(a.u_min),
+            "u_max": list(a.u_max),
             "switching": list(b.switching),
             "terms": [{"predicate": d.term.text, "h": d.h_text, "role": d.term.role,
                        "interval": [d.term.a, d.term.b], "tstar": d.tstar,
@@ -203,7 +202,7 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
            "coupling": {"model": spec.coupling.model, "gain": spec.coupling.gain,
                         "sigma": spec.coupling.sigma},
            "agents": agents, "files": sorted(files)}
-    return json.dumps(doc, sort_keys=True, indent=2) + "\n"
+    return to_json(doc) + "\n"
 
 
 def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str, bytes]:
@@ -236,8 +235,12 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     files[f"{name}_team.c"] = _team_code(design, codes, plant).encode()
     for rt in RUNTIME_FILES:
         files[rt] = _runtime(rt)
-    files["Makefile"] = _template("Makefile.in").substitute(name=name).encode()
-    files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(name=name).encode()
+    files["Makefile"] = _template("Makefile.in").substitute(
+        name=name, strict_flags=buildflags.make_words(buildflags.STRICT),
+        casadi_flags=buildflags.make_words(buildflags.CASADI)).encode()
+    files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(
+        name=name, cmake_strict_flags=buildflags.cmake_words(buildflags.STRICT),
+        cmake_casadi_flags=buildflags.cmake_words(buildflags.CASADI)).encode()
     files.update(firmware.integration_files(
         design, {c.barrier.agent.name: c.delta.value for c in codes},
         _libm(files[f"{name}_fns.c"], files["tfcbf_step.c"], files["tfcbf_qp.c"])))
@@ -282,7 +285,7 @@ def write_folder(files: dict[str, bytes], out: Path) -> None:
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
     except OSError as exc:
-        raise TfcbfError(f"cannot create {out}: {exc.strerror or exc}") from None
+        raise output_error(exc, out, "the folder") from None
     old = None
     try:
         umask = os.umask(0)
@@ -301,7 +304,7 @@ def write_folder(files: dict[str, bytes], out: Path) -> None:
         if old is not None and old.exists() and not out.exists():
             os.replace(old, out)  # put the previous folder back
         if isinstance(exc, OSError):
-            raise TfcbfError(f"cannot write {out}: {exc.strerror or exc}") from None
+            raise output_error(exc, out, "the folder") from None
         raise
     if old is not None:
         shutil.rmtree(old)

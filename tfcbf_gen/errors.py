@@ -12,11 +12,20 @@ and exits with code 2; no traceback ever reaches the user for a spec error.
 
 from __future__ import annotations
 
+import errno
 from dataclasses import dataclass
 
 
 class TfcbfError(Exception):
-    """Base class of every error this package raises on purpose."""
+    """Base class of every error this package raises on purpose.
+
+    ``exit_code`` is what the command line exits with (2: bad input, unless a subclass says
+    otherwise); ``filename`` names the file the problem is in, when that is not the spec the
+    command was given (a trajectory CSV, an output path).
+    """
+
+    exit_code = 2
+    filename: str | None = None
 
 
 @dataclass(frozen=True)
@@ -79,3 +88,38 @@ def _caret_excerpt(text: str, start: int, end: int, width: int = 100) -> str:
 
 class CheckFailed(TfcbfError):
     """A comparison or regeneration check did not pass (exit code 1)."""
+
+    exit_code = 1
+
+
+class EnvironmentProblem(TfcbfError):
+    """The input is fine but the machine cannot do the job (exit code 4): no ``make`` or C
+    compiler, the C harness does not build or run, an output file cannot be written."""
+
+    exit_code = 4
+
+    def __init__(self, what: str, filename: str | None = None):
+        super().__init__(what)
+        self.filename = filename
+
+
+# A path that runs through a file, or names a folder where a file is needed: the argument
+# is wrong (exit 2).  Any other OSError on an output (permissions, a full or read-only
+# disk, I/O) is the machine's (exit 4).
+_BAD_PATH_ERRNOS = frozenset({errno.ENOTDIR, errno.EEXIST, errno.EISDIR, errno.ENAMETOOLONG})
+
+
+def output_error(exc: OSError, path, what: str) -> TfcbfError:
+    """The error for ``exc`` raised while writing the output ``path``, named after it:
+    "PATH: error: cannot write WHAT: REASON"."""
+    cls = TfcbfError if exc.errno in _BAD_PATH_ERRNOS else EnvironmentProblem
+    err = cls(f"cannot write {what}: {exc.strerror or exc}")
+    err.filename = str(path)
+    return err
+
+
+class Diverged(TfcbfError):
+    """The spec is valid but its closed loop is not (exit code 5): the simulated state became
+    non-finite, or a controller returned an error status during the simulation."""
+
+    exit_code = 5

@@ -1,6 +1,6 @@
 r"""What the fixed-time result gives for the *sampled* loop at the spec's period ``dt``.
 
-The continuous-time result (the paper's Theorem 1 with Proposition 1; theory.md §5.3) rests
+The continuous-time result (the paper's Theorem 1 with Proposition 1; docs/method.md §5.3) rests
 on ``dH/dt >= -rho(H) - a3`` along the flow, with ``a3 = delta``; then ``V = -H`` obeys
 ``dV/dt <= -rho(V) + a3`` and reaches ``V_t = 1.1 V*`` within the uniform time ``T(V_t)``
 (:func:`tfcbf_gen.fixedtime.exact_bounds`).  A sampled loop only acts at ``t_i = i dt``, so
