@@ -188,7 +188,7 @@ def test_paths_figure_draws_obstacles_and_violations(tmp_path):
     import matplotlib
     matplotlib.use("Agg")
     from tfcbf_gen import plots
-    fig = plots._paths(traj.t, plots._read(traj, spec)[1], 2.0, spec.safety)
+    fig = plots._paths(traj.t, plots._read(traj, spec)[1], 2.0, (), spec.safety)
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert "obstacle" in labels
     assert any(l.startswith("safety violated") for l in labels)

@@ -7,6 +7,13 @@
 #include "paper_example_04_fns.h"
 #include "tfcbf_step.h"
 
+/* A function the compiler must not inline (its frame must not join the caller's). */
+#if defined(__GNUC__) || defined(__clang__)
+#define TFCBF_NOINLINE __attribute__((noinline))
+#else
+#define TFCBF_NOINLINE
+#endif
+
 /* ---- agent r1 ------------------------------------------------------------------- */
 
 static const tfcbf_real paper_example_04_r1_input_weight[3] = {TFCBF_R(1.0), TFCBF_R(1.0), TFCBF_R(1.0)};
@@ -32,41 +39,25 @@ const tfcbf_agent_config paper_example_04_r1_config = {
     .sampled = 1,
     .dt = TFCBF_R(0.01),
     .theta = TFCBF_R(0.5),
+    .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
-                   tfcbf_real *H)
+/* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
+ * dynamics, in a frame of their own that is released before the QP runs: the step's
+ * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
+ * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
+ * TFCBF_ERR_EVAL. */
+static TFCBF_NOINLINE int paper_example_04_r1_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
+                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dx[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real dH_dt;
-    tfcbf_real f[3];
-    tfcbf_real g[9];
-    tfcbf_real w[40];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    tfcbf_real c;
-    tfcbf_real L;
-    tfcbf_real vv;
-    tfcbf_real wsum;
-    int iw[1];
-    const tfcbf_real *arg[3];
-    tfcbf_real *res[4];
-    int i;
-    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
-        return TFCBF_ERR_ARG;
-    }
-    if (!TFCBF_ISFINITE(t)) {
-        return TFCBF_ERR_NONFINITE;
-    }
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_RES, 1)))];
     if (tfcbf_mask(3, paper_example_04_r1_deactivation, t, mask) == 0) {
-        /* task discharged: the input closest to 0 in the box */
-        for (i = 0; i < 3; ++i) {
-            u[i] = paper_example_04_r1_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r1_u_min[i]
-                 : (paper_example_04_r1_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r1_u_max[i] : TFCBF_R(0.0));
-        }
-        *eps = TFCBF_R(0.0);
-        *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
     arg[0] = xbar;
@@ -75,7 +66,7 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     res[0] = H;
     res[1] = dH_dx;
     res[2] = dH_dxbar;
-    res[3] = &dH_dt;
+    res[3] = dH_dt;
     if (paper_example_04_r1_barrier(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
@@ -85,6 +76,60 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (paper_example_04_r1_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
+    return TFCBF_OK;
+}
+
+/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
+ * mask of Step C recomputed: the same values as in _eval). */
+static TFCBF_NOINLINE int paper_example_04_r1_curvature(const tfcbf_real *xbar, tfcbf_real t,
+                                              tfcbf_real *L)
+{
+    tfcbf_real mask[3];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r1_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r1_barrier_SZ_RES, 1)))];
+    (void)tfcbf_mask(3, paper_example_04_r1_deactivation, t, mask);
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = L;
+    return paper_example_04_r1_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
+}
+
+int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
+    int i;
+    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
+        return TFCBF_ERR_ARG;
+    }
+    if (!TFCBF_ISFINITE(t)) {
+        return TFCBF_ERR_NONFINITE;
+    }
+    i = paper_example_04_r1_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (i == TFCBF_INACTIVE) {
+        /* task discharged: the input closest to 0 in the box */
+        for (i = 0; i < 3; ++i) {
+            u[i] = paper_example_04_r1_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r1_u_min[i]
+                 : (paper_example_04_r1_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r1_u_max[i] : TFCBF_R(0.0));
+        }
+        *eps = TFCBF_R(0.0);
+        *H = TFCBF_INF;
+        return TFCBF_INACTIVE;
+    }
+    if (i != TFCBF_OK) {
+        return i;
+    }
     i = tfcbf_step_row(&paper_example_04_r1_config, *H, dH_dx, dH_dt, f, g, work, &c);
     if (i != TFCBF_OK) {
         return i;
@@ -93,9 +138,7 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
          * is positive, so a c <= 0 is never capped and needs no curvature */
         wsum = tfcbf_step_directions(&paper_example_04_r1_config, work, g, &vv);
-        arg[0] = xbar;
-        res[0] = &L;
-        if (paper_example_04_r1_curv(arg, res, iw, w, 0) != 0) {
+        if (paper_example_04_r1_curvature(xbar, t, &L) != TFCBF_OK) {
             return TFCBF_ERR_EVAL;
         }
         c = tfcbf_step_cap(c, wsum, vv, L, paper_example_04_r1_config.dt, paper_example_04_r1_config.theta);
@@ -128,41 +171,25 @@ const tfcbf_agent_config paper_example_04_r2_config = {
     .sampled = 1,
     .dt = TFCBF_R(0.01),
     .theta = TFCBF_R(0.5),
+    .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
-                   tfcbf_real *H)
+/* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
+ * dynamics, in a frame of their own that is released before the QP runs: the step's
+ * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
+ * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
+ * TFCBF_ERR_EVAL. */
+static TFCBF_NOINLINE int paper_example_04_r2_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
+                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dx[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real dH_dt;
-    tfcbf_real f[3];
-    tfcbf_real g[9];
-    tfcbf_real w[40];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    tfcbf_real c;
-    tfcbf_real L;
-    tfcbf_real vv;
-    tfcbf_real wsum;
-    int iw[1];
-    const tfcbf_real *arg[3];
-    tfcbf_real *res[4];
-    int i;
-    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
-        return TFCBF_ERR_ARG;
-    }
-    if (!TFCBF_ISFINITE(t)) {
-        return TFCBF_ERR_NONFINITE;
-    }
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_RES, 1)))];
     if (tfcbf_mask(3, paper_example_04_r2_deactivation, t, mask) == 0) {
-        /* task discharged: the input closest to 0 in the box */
-        for (i = 0; i < 3; ++i) {
-            u[i] = paper_example_04_r2_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r2_u_min[i]
-                 : (paper_example_04_r2_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r2_u_max[i] : TFCBF_R(0.0));
-        }
-        *eps = TFCBF_R(0.0);
-        *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
     arg[0] = xbar;
@@ -171,7 +198,7 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     res[0] = H;
     res[1] = dH_dx;
     res[2] = dH_dxbar;
-    res[3] = &dH_dt;
+    res[3] = dH_dt;
     if (paper_example_04_r2_barrier(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
@@ -181,6 +208,60 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (paper_example_04_r2_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
+    return TFCBF_OK;
+}
+
+/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
+ * mask of Step C recomputed: the same values as in _eval). */
+static TFCBF_NOINLINE int paper_example_04_r2_curvature(const tfcbf_real *xbar, tfcbf_real t,
+                                              tfcbf_real *L)
+{
+    tfcbf_real mask[3];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r2_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r2_barrier_SZ_RES, 1)))];
+    (void)tfcbf_mask(3, paper_example_04_r2_deactivation, t, mask);
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = L;
+    return paper_example_04_r2_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
+}
+
+int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
+    int i;
+    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
+        return TFCBF_ERR_ARG;
+    }
+    if (!TFCBF_ISFINITE(t)) {
+        return TFCBF_ERR_NONFINITE;
+    }
+    i = paper_example_04_r2_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (i == TFCBF_INACTIVE) {
+        /* task discharged: the input closest to 0 in the box */
+        for (i = 0; i < 3; ++i) {
+            u[i] = paper_example_04_r2_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r2_u_min[i]
+                 : (paper_example_04_r2_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r2_u_max[i] : TFCBF_R(0.0));
+        }
+        *eps = TFCBF_R(0.0);
+        *H = TFCBF_INF;
+        return TFCBF_INACTIVE;
+    }
+    if (i != TFCBF_OK) {
+        return i;
+    }
     i = tfcbf_step_row(&paper_example_04_r2_config, *H, dH_dx, dH_dt, f, g, work, &c);
     if (i != TFCBF_OK) {
         return i;
@@ -189,9 +270,7 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
          * is positive, so a c <= 0 is never capped and needs no curvature */
         wsum = tfcbf_step_directions(&paper_example_04_r2_config, work, g, &vv);
-        arg[0] = xbar;
-        res[0] = &L;
-        if (paper_example_04_r2_curv(arg, res, iw, w, 0) != 0) {
+        if (paper_example_04_r2_curvature(xbar, t, &L) != TFCBF_OK) {
             return TFCBF_ERR_EVAL;
         }
         c = tfcbf_step_cap(c, wsum, vv, L, paper_example_04_r2_config.dt, paper_example_04_r2_config.theta);
@@ -224,41 +303,25 @@ const tfcbf_agent_config paper_example_04_r3_config = {
     .sampled = 1,
     .dt = TFCBF_R(0.01),
     .theta = TFCBF_R(0.5),
+    .guard = &TFCBF_REAL_TAG(paper_example_04_fns),
 };
 
-int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
-                   tfcbf_real *H)
+/* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
+ * dynamics, in a frame of their own that is released before the QP runs: the step's
+ * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
+ * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
+ * TFCBF_ERR_EVAL. */
+static TFCBF_NOINLINE int paper_example_04_r3_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
+                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dx[3];
     tfcbf_real dH_dxbar[9];
-    tfcbf_real dH_dt;
-    tfcbf_real f[3];
-    tfcbf_real g[9];
-    tfcbf_real w[40];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    tfcbf_real c;
-    tfcbf_real L;
-    tfcbf_real vv;
-    tfcbf_real wsum;
-    int iw[1];
-    const tfcbf_real *arg[3];
-    tfcbf_real *res[4];
-    int i;
-    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
-        return TFCBF_ERR_ARG;
-    }
-    if (!TFCBF_ISFINITE(t)) {
-        return TFCBF_ERR_NONFINITE;
-    }
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_RES, 1)))];
     if (tfcbf_mask(3, paper_example_04_r3_deactivation, t, mask) == 0) {
-        /* task discharged: the input closest to 0 in the box */
-        for (i = 0; i < 3; ++i) {
-            u[i] = paper_example_04_r3_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r3_u_min[i]
-                 : (paper_example_04_r3_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r3_u_max[i] : TFCBF_R(0.0));
-        }
-        *eps = TFCBF_R(0.0);
-        *H = TFCBF_INF;
         return TFCBF_INACTIVE;
     }
     arg[0] = xbar;
@@ -267,7 +330,7 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     res[0] = H;
     res[1] = dH_dx;
     res[2] = dH_dxbar;
-    res[3] = &dH_dt;
+    res[3] = dH_dt;
     if (paper_example_04_r3_barrier(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
@@ -277,6 +340,60 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (paper_example_04_r3_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
+    return TFCBF_OK;
+}
+
+/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
+ * mask of Step C recomputed: the same values as in _eval). */
+static TFCBF_NOINLINE int paper_example_04_r3_curvature(const tfcbf_real *xbar, tfcbf_real t,
+                                              tfcbf_real *L)
+{
+    tfcbf_real mask[3];
+    tfcbf_real w[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_W, 1)))];
+    int iw[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_IW, 1)))];
+    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_ARG, 1)))];
+    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_04_r3_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_04_r3_barrier_SZ_RES, 1)))];
+    (void)tfcbf_mask(3, paper_example_04_r3_deactivation, t, mask);
+    arg[0] = xbar;
+    arg[1] = &t;
+    arg[2] = mask;
+    res[0] = L;
+    return paper_example_04_r3_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
+}
+
+int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
+                   tfcbf_real *H)
+{
+    tfcbf_real dH_dx[3];
+    tfcbf_real dH_dt;
+    tfcbf_real f[3];
+    tfcbf_real g[9];
+    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
+    tfcbf_real c;
+    tfcbf_real L;
+    tfcbf_real vv;
+    tfcbf_real wsum;
+    int i;
+    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
+        return TFCBF_ERR_ARG;
+    }
+    if (!TFCBF_ISFINITE(t)) {
+        return TFCBF_ERR_NONFINITE;
+    }
+    i = paper_example_04_r3_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    if (i == TFCBF_INACTIVE) {
+        /* task discharged: the input closest to 0 in the box */
+        for (i = 0; i < 3; ++i) {
+            u[i] = paper_example_04_r3_u_min[i] > TFCBF_R(0.0) ? paper_example_04_r3_u_min[i]
+                 : (paper_example_04_r3_u_max[i] < TFCBF_R(0.0) ? paper_example_04_r3_u_max[i] : TFCBF_R(0.0));
+        }
+        *eps = TFCBF_R(0.0);
+        *H = TFCBF_INF;
+        return TFCBF_INACTIVE;
+    }
+    if (i != TFCBF_OK) {
+        return i;
+    }
     i = tfcbf_step_row(&paper_example_04_r3_config, *H, dH_dx, dH_dt, f, g, work, &c);
     if (i != TFCBF_OK) {
         return i;
@@ -285,9 +402,7 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
          * is positive, so a c <= 0 is never capped and needs no curvature */
         wsum = tfcbf_step_directions(&paper_example_04_r3_config, work, g, &vv);
-        arg[0] = xbar;
-        res[0] = &L;
-        if (paper_example_04_r3_curv(arg, res, iw, w, 0) != 0) {
+        if (paper_example_04_r3_curvature(xbar, t, &L) != TFCBF_OK) {
             return TFCBF_ERR_EVAL;
         }
         c = tfcbf_step_cap(c, wsum, vv, L, paper_example_04_r3_config.dt, paper_example_04_r3_config.theta);

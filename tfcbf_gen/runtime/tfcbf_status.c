@@ -1,8 +1,12 @@
 /*
  * tfcbf_status.c - messages for the status codes of tfcbf_types.h.
- * The texts are mirrored in tfcbf_gen/qp.py (STATUS_MESSAGES).
+ * tfcbf_gen/status.py reads these texts and the codes of tfcbf_types.h: keep one
+ * case label and one return of a string literal per code.
  */
 #include "tfcbf_types.h"
+
+/* The link-time guard of tfcbf_types.h: link this runtime once per binary. */
+const char TFCBF_RUNTIME_GUARD = 0;
 
 const char *tfcbf_status_message(int status)
 {
