@@ -16,3 +16,11 @@ import pytest  # noqa: E402
 def repo_root() -> Path:
     """The repository checkout (specs/, generated/, harness/ live here)."""
     return Path(_HERE).parent
+
+
+@pytest.fixture(autouse=True)
+def _isolated_cache(monkeypatch):
+    """Every test runs with the run's private TFCBF_CACHE (delta estimates, harness builds),
+    also in the CLI subprocesses it starts: no test reads or writes ~/.cache/tfcbf_gen."""
+    import cbuild
+    monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
