@@ -32,6 +32,8 @@ METRICS = [
 # Finite, >= 0 (0 where the C and Python results agree to the bit).
 ACCURACY = ["c_step_vs_python_max_du", "c_qp_vs_python_max_du", "c_run_vs_python_max_dx",
             "osqp_python_max_du", "osqp_c_tight_max_du", "osqp_c_loose_max_du"]
+BITWISE = ["c_step_vs_python_max_du", "c_step_vs_python_max_dH", "c_qp_vs_python_max_du",
+           "c_run_vs_python_max_dx"]
 
 
 @pytest.mark.slow
@@ -51,6 +53,10 @@ def test_bench_quick_json(tmp_path):
     for key in ACCURACY:
         value = doc["accuracy"][key]
         assert math.isfinite(value) and value >= 0, (key, value)
+    # the README's "the C and Python results are bit-identical (max |du| = max |dH| =
+    # max |dx| = 0)": the exact QP, the step and the closed loop, C against Python
+    for key in BITWISE:
+        assert doc["accuracy"][key] == 0.0, (key, doc["accuracy"][key])
     assert doc["machine"]["cpu"] and doc["machine"]["logical_cores"] >= 1
     assert set(doc["targets"]) == {"c_agent_step_below_1us", "python_run_below_10s"}
     assert "one agent step of the paper example < 1 us" in proc.stdout

@@ -3,7 +3,8 @@
 * a small team (single integrators, a custom model, input boxes, a controller that
   deactivates before the horizon) that always runs in a few seconds;
 * the full 90 s paper example through ``tfcbf_gen.api.compare_data``: exact QP on both
-  sides to 1e-9 (the issue's target), OSQP on the Python side to 1e-5;
+  sides bit for bit (== on every double of t, x, u, H and eps, as the README claims), OSQP
+  on the Python side to 1e-5 on every column;
 * ``tfcbf-gen compare SPEC --json`` as a user runs it, with its output contract.
 
 The C side is built by ``tfcbf_gen.api.build_harness`` (make, the harness Makefile) into the
@@ -32,7 +33,10 @@ PAPER = ROOT / "specs" / "paper_example.toml"
 PAPER_SAMPLES = load_spec(PAPER).steps + 1
 CONSOLE_SCRIPT = Path(sys.executable).with_name("tfcbf-gen")
 CONTRACT_KEYS = {"max_abs_state_error", "max_abs_input_error", "max_abs_H_error", "qp",
-                 "samples"}
+                 "samples", "tolerance", "passed", "max_abs_slack_error", "max_abs_time_error",
+                 "failed_columns"}
+ERRORS = ("max_abs_state_error", "max_abs_input_error", "max_abs_H_error",
+          "max_abs_slack_error", "max_abs_time_error")
 
 SMALL_SPEC = cbuild.small_team_spec("parity_team")
 
@@ -44,8 +48,8 @@ def _test_cache(monkeypatch):
 
 
 def test_small_team_python_and_c_closed_loops_agree(tmp_path):
-    """Always runs: same CSV columns, same samples, and every state, input, slack and H
-    equal (bit for bit in practice; the target is 1e-9 on the states)."""
+    """Always runs: same CSV columns, same samples, and every time, state, input, slack and
+    H equal bit for bit (== on doubles; infinities of the inactive steps included)."""
     cbuild.find_cc()  # a missing compiler is a failure here, not a skip
     spec = parse_spec(SMALL_SPEC, str(tmp_path / "parity_team.toml"))
     design = barrier.build(spec)
@@ -59,13 +63,11 @@ def test_small_team_python_and_c_closed_loops_agree(tmp_path):
     assert np.array_equal(c.column("t"), py.t)
     for a in spec.agents:
         n = a.name
-        assert np.max(np.abs(py.x[n] - c.block(n, "x"))) <= 1e-9, n
-        assert np.max(np.abs(py.u[n] - c.block(n, "u"))) <= 1e-9, n
-        assert np.max(np.abs(py.eps[n] - c.column(f"{n}.eps"))) <= 1e-9, n
-        hp, hc = py.H[n], c.column(f"{n}.H")
-        assert np.array_equal(np.isinf(hp), np.isinf(hc)), n
-        fin = np.isfinite(hp)
-        assert np.max(np.abs(hp[fin] - hc[fin])) <= 1e-9, n
+        assert np.array_equal(py.x[n], c.block(n, "x")), n
+        assert np.array_equal(py.u[n], c.block(n, "u")), n
+        assert np.array_equal(py.eps[n], c.column(f"{n}.eps")), n
+        assert np.array_equal(py.H[n], c.column(f"{n}.H")), n
+        assert np.isinf(py.H[n]).any(), n
     # every controller here reaches its inactive state before the horizon
     for a in spec.agents:
         assert np.isinf(py.H[a.name][-1]) and np.all(py.u[a.name][-1] == 0.0)
@@ -74,17 +76,19 @@ def test_small_team_python_and_c_closed_loops_agree(tmp_path):
 def _check_contract(data: dict, qp: str, samples: int) -> None:
     assert CONTRACT_KEYS <= set(data)
     assert data["qp"] == qp and data["samples"] == samples
-    for key in ("max_abs_state_error", "max_abs_input_error", "max_abs_H_error"):
+    assert data["tolerance"] == api.TOLERANCE[qp] and isinstance(data["failed_columns"], list)
+    for key in ERRORS:
         assert isinstance(data[key], float) and math.isfinite(data[key]) and data[key] >= 0.0
+    assert data["passed"] is (not data["failed_columns"])
 
 
 @pytest.mark.slow
 def test_paper_example_exact_qp_parity():
-    """Python (exact QP) vs C harness over the full 90 s: max |x_py - x_c| <= 1e-9."""
+    """Python (exact QP) vs C harness over the full 90 s: bit for bit on every column."""
     data = api.compare_data(PAPER, "tiny")
     _check_contract(data, "tiny", PAPER_SAMPLES)
-    assert data["max_abs_state_error"] <= 1e-9, data
-    assert data["passed"] is True
+    assert all(data[k] == 0.0 for k in ERRORS), data
+    assert data["tolerance"] == 0.0 and data["failed_columns"] == [] and data["passed"] is True
 
 
 @pytest.mark.slow
@@ -95,7 +99,8 @@ def test_paper_example_osqp_parity():
     with period 2 and amplified last-bit differences; the spec now samples at 0.005 s."""
     data = api.compare_data(PAPER, "osqp")
     _check_contract(data, "osqp", PAPER_SAMPLES)
-    assert data["max_abs_state_error"] <= 1e-5, data
+    assert all(data[k] <= 1e-5 for k in ERRORS), data
+    assert data["passed"] is True
 
 
 @pytest.mark.slow
@@ -109,7 +114,7 @@ def test_compare_command_json_contract():
     assert proc.returncode == 0, proc.stdout + proc.stderr
     data = json.loads(proc.stdout)
     _check_contract(data, "tiny", PAPER_SAMPLES)
-    assert data["max_abs_state_error"] <= 1e-9
+    assert all(data[k] == 0.0 for k in ERRORS) and data["passed"] is True
     assert proc.stdout == json.dumps(data, sort_keys=True, indent=2) + "\n"
 
 
@@ -127,3 +132,27 @@ def test_compare_counts_a_nan_as_a_deviation(monkeypatch, tmp_path):
     data = api.compare_data(spec, "tiny")
     assert data["max_abs_state_error"] == math.inf
     assert data["passed"] is False
+
+
+@pytest.mark.parametrize("column, key", [("b.u1", "u"), ("c.eps", "eps"), ("a.H", "H"),
+                                         ("a.x1", "x"), ("t", "t")])
+def test_compare_decides_on_every_column(monkeypatch, tmp_path, column, key):
+    """The last bit of one value of one column (input, slack, H, state or time) differing
+    makes the exact-QP comparison fail, naming that column."""
+    spec = parse_spec(SMALL_SPEC, str(tmp_path / "parity_team.toml"))
+    real = api.run_c
+
+    def nudged(design, delta, out):
+        table = real(design, delta, out)
+        col = table.column(column)
+        col[50] = np.nextafter(col[50], np.inf)
+        return table
+
+    assert api.compare_data(spec, "tiny")["passed"] is True
+    monkeypatch.setattr(api, "run_c", nudged)
+    data = api.compare_data(spec, "tiny")
+    assert data["passed"] is False and data["failed_columns"] == [key], data
+    names = {"u": "max_abs_input_error", "eps": "max_abs_slack_error", "H": "max_abs_H_error",
+             "x": "max_abs_state_error", "t": "max_abs_time_error"}
+    assert data[names[key]] > 0.0
+    assert all(data[v] == 0.0 for k, v in names.items() if k != key), data

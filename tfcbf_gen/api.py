@@ -23,9 +23,11 @@ from .errors import SpecError, TfcbfError
 from .printer import format_number, to_text
 from .spec import Spec, load_spec
 
-# Python vs C closed-loop tolerances on the states (issue targets): exact QP on both sides,
-# or OSQP on the Python side.
-TOLERANCE = {"tiny": 1e-9, "osqp": 1e-5}
+# Python vs C closed-loop tolerances, on every column of the trajectory (t, x, u, H, eps):
+# with the exact QP on both sides the two loops are the same floating-point computation, so
+# they must agree bit for bit; with OSQP on the Python side, to 1e-5.
+TOLERANCE = {"tiny": 0.0, "osqp": 1e-5}
+COMPARED = ("t", "x", "u", "H", "eps")
 
 
 def to_json(data) -> str:
@@ -300,18 +302,26 @@ def compare_data(spec, qp: str = "tiny") -> dict:
         diff = np.abs(diff)
         return math.inf if np.isnan(diff).any() else float(np.max(diff, initial=0.0))
 
-    err = {"x": 0.0, "u": 0.0, "H": 0.0}
-    for a in spec.agents:
-        n = a.name
-        err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
-        err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
-        hp, hc = py.H[n], c.column(f"{n}.H")
-        both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
-        with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
-            err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))
+    err = dict.fromkeys(COMPARED, 0.0)
+    if len(py.t) != len(c.column("t")):
+        err = dict.fromkeys(COMPARED, math.inf)  # a run that stopped early differs everywhere
+    else:
+        err["t"] = worst(py.t - c.column("t"))
+        for a in spec.agents:
+            n = a.name
+            err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
+            err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
+            err["eps"] = max(err["eps"], worst(py.eps[n] - c.column(f"{n}.eps")))
+            hp, hc = py.H[n], c.column(f"{n}.H")
+            both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
+            with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
+                err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))
+    tol = TOLERANCE[qp]
+    failed = [k for k in COMPARED if not err[k] <= tol]
     return {"max_abs_state_error": err["x"], "max_abs_input_error": err["u"],
-            "max_abs_H_error": err["H"], "qp": qp, "samples": int(len(py.t)),
-            "tolerance": TOLERANCE[qp], "passed": err["x"] <= TOLERANCE[qp]}
+            "max_abs_H_error": err["H"], "max_abs_slack_error": err["eps"],
+            "max_abs_time_error": err["t"], "qp": qp, "samples": int(len(py.t)),
+            "tolerance": tol, "failed_columns": failed, "passed": not failed}
 
 
 def compare_command(spec_path, as_json: bool, qp: str) -> int:
@@ -324,11 +334,14 @@ def compare_command(spec_path, as_json: bool, qp: str) -> int:
               f"  max |x_py - x_c| = {data['max_abs_state_error']:.3e}\n"
               f"  max |u_py - u_c| = {data['max_abs_input_error']:.3e}\n"
               f"  max |H_py - H_c| = {data['max_abs_H_error']:.3e}\n"
-              f"  tolerance on states: {data['tolerance']:g} -> "
+              f"  max |eps_py - eps_c| = {data['max_abs_slack_error']:.3e}\n"
+              f"  max |t_py - t_c| = {data['max_abs_time_error']:.3e}\n"
+              f"  tolerance on every column: {data['tolerance']:g}"
+              f"{' (bit for bit)' if data['tolerance'] == 0 else ''} -> "
               f"{'ok' if data['passed'] else 'EXCEEDED'}")
     if not data["passed"]:
-        raise CheckFailed(f"error: state deviation {data['max_abs_state_error']:.3e} exceeds "
-                          f"{data['tolerance']:g}")
+        raise CheckFailed(f"error: Python and C differ beyond {data['tolerance']:g} in "
+                          f"{', '.join(data['failed_columns'])}")
     return 0
 
 
