@@ -187,7 +187,8 @@ def test_targets_close_to_v_star_against_ode():
 
 
 # (a1, a2, mu, a3, target_factor or None, T); T by 40-digit mpmath quadrature of the same
-# integral, for the same double-precision target
+# integral, for the same double-precision target: scripts/quadrature_refs.py (its --check
+# is test_quadrature_references_are_reproduced below)
 HARD_CASES = [
     (3.3849168113818493, 13.079109947847344, 1.6394300783663507, -0.00011852667879823742, None,
      0.38703103108491897),
@@ -451,3 +452,17 @@ def test_invalid_k_target_and_branch():
         corrected_first_branch(*CASE_A)
     with pytest.raises(ValueError, match="k .* must be > 1"):
         equality_branch(1.0, 1.0, 4.0, 0.9)
+
+
+@pytest.mark.slow
+def test_quadrature_references_are_reproduced():
+    """scripts/quadrature_refs.py recomputes every T_ref of HARD_CASES with mpmath (40
+    digits) and finds them equal to 1e-15 (relative)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = Path(__file__).resolve().parents[1] / "scripts" / "quadrature_refs.py"
+    proc = subprocess.run([sys.executable, str(script), "--check"], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert proc.stdout.count("ok ") == len(HARD_CASES)
