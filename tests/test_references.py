@@ -235,20 +235,30 @@ def check_barrier_condition(traj, design, deltas, name: str, rate) -> int:
     return active
 
 
-def test_barrier_condition_with_drift_python_and_c(tmp_path):
-    """Damped integrator: the condition holds along the Python and the C closed loops,
-    with the constraint active on a large part of the run (drift opposing the task), and
-    the task is satisfied."""
-    spec, design, deltas, py = _runs(DRIFT_SPEC, tmp_path)
+@pytest.fixture(scope="module")
+def drift_runs(tmp_path_factory):
+    return _runs(DRIFT_SPEC, tmp_path_factory.mktemp("drift"))
+
+
+def test_barrier_condition_with_drift_python(drift_runs):
+    """Damped integrator: the condition holds along the Python closed loop, with the
+    constraint active on a large part of the run (drift opposing the task), and the task
+    is satisfied."""
+    spec, design, deltas, py = drift_runs
     check_plant(py, "a", drift_rate, spec.dt)
     active = check_barrier_condition(py, design, deltas, "a", drift_rate)
     assert active > 200, f"the constraint was active at {active} samples only"
     # the drift matters where the constraint is active: |dH/dx f| is not small there
-    lf = [abs(float(ab_dk @ DRIFT_F(xk))) for ab_dk, xk in
-          ((design.agent("a").evaluate(xk, float(tk))[1], xk)
-           for tk, xk in zip(py.t[400:800:40], py.x["a"][400:800:40]))]
+    ab = design.agent("a")
+    lf = [abs(float(ab.evaluate(xk, float(tk))[1] @ DRIFT_F(xk)))
+          for tk, xk in zip(py.t[400:800:40], py.x["a"][400:800:40])]
     assert min(lf) > 0.3, lf
     assert robustness(spec, py)["a"].robustness > 0
+
+
+def test_barrier_condition_with_drift_c(drift_runs, tmp_path):
+    """The same check on the C closed loop (the generated step and the C harness)."""
+    spec, design, deltas, _ = drift_runs
     c = api.run_c(design, deltas, tmp_path / "c.csv")
     check_plant(c, "a", drift_rate, spec.dt)
     assert check_barrier_condition(c, design, deltas, "a", drift_rate) > 200
