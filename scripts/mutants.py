@@ -114,7 +114,7 @@ MUTANTS = [
             (C + "tfcbf_qp.c", "if (t_out <= lo) {", "if (t_out < lo) {")),
            ("tests/test_qp.py",)),
     Mutant("compare_states_only", "compare decides on the states only",
-           ((PY + "api.py", "failed = [k for k in COMPARED if not err[k] <= tol]",
+           ((PY + "reports.py", "failed = [k for k in COMPARED if not err[k] <= tol]",
              'failed = [k for k in ("x",) if not err[k] <= tol]'),),
            ("tests/test_c_parity.py",), "not paper_example and not command_json"),
 ]

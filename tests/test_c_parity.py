@@ -2,12 +2,12 @@
 
 * a small team (single integrators, a custom model, input boxes, a controller that
   deactivates before the horizon) that always runs in a few seconds;
-* the full 90 s paper example through ``tfcbf_gen.api.compare_data``: exact QP on both
+* the full 90 s paper example through ``tfcbf_gen.reports.compare_data``: exact QP on both
   sides bit for bit (== on every double of t, x, u, H and eps, as the README claims), OSQP
   on the Python side to 1e-5 on every column;
 * ``tfcbf-gen compare SPEC --json`` as a user runs it, with its output contract.
 
-The C side is built by ``tfcbf_gen.api.build_harness`` (make, the harness Makefile) into the
+The C side is built by ``tfcbf_gen.c_harness.build_harness`` (make, the harness Makefile) into the
 run's private TFCBF_CACHE.
 """
 
@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import api, barrier
+from tfcbf_gen import api, barrier, c_harness, reports
 from tfcbf_gen.sim import simulate
 from tfcbf_gen.spec import load_spec, parse_spec
 from tfcbf_gen.trajio import read_csv
@@ -56,7 +56,7 @@ def test_small_team_python_and_c_closed_loops_agree(tmp_path):
     deltas = api.deltas(design)
     assert {d.method for d in deltas.values()} == {"fixed"}
     py = simulate(design, {k: v.value for k, v in deltas.items()}, "tiny")
-    c = api.run_c(design, deltas, tmp_path / "c.csv")
+    c = c_harness.run_c(design, deltas, tmp_path / "c.csv")
     again = read_csv(tmp_path / "c.csv")
     assert list(again.columns) == py.columns()
     assert len(py.t) == spec.steps + 1 == len(c.column("t"))
@@ -76,7 +76,8 @@ def test_small_team_python_and_c_closed_loops_agree(tmp_path):
 def _check_contract(data: dict, qp: str, samples: int) -> None:
     assert CONTRACT_KEYS <= set(data)
     assert data["qp"] == qp and data["samples"] == samples
-    assert data["tolerance"] == api.TOLERANCE[qp] and isinstance(data["failed_columns"], list)
+    assert data["tolerance"] == reports.TOLERANCE[qp]
+    assert isinstance(data["failed_columns"], list)
     for key in ERRORS:
         assert isinstance(data[key], float) and math.isfinite(data[key]) and data[key] >= 0.0
     assert data["passed"] is (not data["failed_columns"])
@@ -85,7 +86,7 @@ def _check_contract(data: dict, qp: str, samples: int) -> None:
 @pytest.mark.slow
 def test_paper_example_exact_qp_parity():
     """Python (exact QP) vs C harness over the full 90 s: bit for bit on every column."""
-    data = api.compare_data(PAPER, "tiny")
+    data = reports.compare_data(PAPER, "tiny")
     _check_contract(data, "tiny", PAPER_SAMPLES)
     assert all(data[k] == 0.0 for k in ERRORS), data
     assert data["tolerance"] == 0.0 and data["failed_columns"] == [] and data["passed"] is True
@@ -97,7 +98,7 @@ def test_paper_example_osqp_parity():
 
     At dt = 0.01 this failed (1.66e-2): from t ~ 71.7 s agent r1's sampled loop oscillated
     with period 2 and amplified last-bit differences; the spec now samples at 0.005 s."""
-    data = api.compare_data(PAPER, "osqp")
+    data = reports.compare_data(PAPER, "osqp")
     _check_contract(data, "osqp", PAPER_SAMPLES)
     assert all(data[k] <= 1e-5 for k in ERRORS), data
     assert data["passed"] is True
@@ -121,15 +122,15 @@ def test_compare_command_json_contract():
 def test_compare_counts_a_nan_as_a_deviation(monkeypatch, tmp_path):
     """A NaN on the C side is an infinite deviation (not silently dropped by max())."""
     spec = parse_spec(SMALL_SPEC, str(tmp_path / "parity_team.toml"))
-    real = api.run_c
+    real = c_harness.run_c
 
     def poisoned(design, delta, out):
         table = real(design, delta, out)
         table.column("b.x0")[100] = math.nan
         return table
 
-    monkeypatch.setattr(api, "run_c", poisoned)
-    data = api.compare_data(spec, "tiny")
+    monkeypatch.setattr(c_harness, "run_c", poisoned)
+    data = reports.compare_data(spec, "tiny")
     assert data["max_abs_state_error"] == math.inf
     assert data["passed"] is False
 
@@ -140,7 +141,7 @@ def test_compare_decides_on_every_column(monkeypatch, tmp_path, column, key):
     """The last bit of one value of one column (input, slack, H, state or time) differing
     makes the exact-QP comparison fail, naming that column."""
     spec = parse_spec(SMALL_SPEC, str(tmp_path / "parity_team.toml"))
-    real = api.run_c
+    real = c_harness.run_c
 
     def nudged(design, delta, out):
         table = real(design, delta, out)
@@ -148,9 +149,9 @@ def test_compare_decides_on_every_column(monkeypatch, tmp_path, column, key):
         col[50] = np.nextafter(col[50], np.inf)
         return table
 
-    assert api.compare_data(spec, "tiny")["passed"] is True
-    monkeypatch.setattr(api, "run_c", nudged)
-    data = api.compare_data(spec, "tiny")
+    assert reports.compare_data(spec, "tiny")["passed"] is True
+    monkeypatch.setattr(c_harness, "run_c", nudged)
+    data = reports.compare_data(spec, "tiny")
     assert data["passed"] is False and data["failed_columns"] == [key], data
     names = {"u": "max_abs_input_error", "eps": "max_abs_slack_error", "H": "max_abs_H_error",
              "x": "max_abs_state_error", "t": "max_abs_time_error"}

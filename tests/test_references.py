@@ -35,7 +35,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import api
+from tfcbf_gen import api, c_harness
 from tfcbf_gen.barrier import build
 from tfcbf_gen.models import builtin, dynamics_function
 from tfcbf_gen.robustness import robustness
@@ -259,7 +259,7 @@ def test_barrier_condition_with_drift_python(drift_runs):
 def test_barrier_condition_with_drift_c(drift_runs, tmp_path):
     """The same check on the C closed loop (the generated step and the C harness)."""
     spec, design, deltas, _ = drift_runs
-    c = api.run_c(design, deltas, tmp_path / "c.csv")
+    c = c_harness.run_c(design, deltas, tmp_path / "c.csv")
     check_plant(c, "a", drift_rate, spec.dt)
     assert check_barrier_condition(c, design, deltas, "a", drift_rate) > 200
     assert robustness(spec, c)["a"].robustness > 0
