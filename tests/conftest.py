@@ -18,9 +18,12 @@ def repo_root() -> Path:
     return Path(_HERE).parent
 
 
-@pytest.fixture(autouse=True)
-def _isolated_cache(monkeypatch):
-    """Every test runs with the run's private TFCBF_CACHE (delta estimates, harness builds),
-    also in the CLI subprocesses it starts: no test reads or writes ~/.cache/tfcbf_gen."""
+@pytest.fixture(autouse=True, scope="session")
+def _isolated_cache():
+    """The whole run uses its private TFCBF_CACHE (delta estimates, harness builds), also in
+    module- and session-scoped fixtures (set up before any function-scoped fixture) and in
+    the CLI subprocesses the tests start: no test reads or writes ~/.cache/tfcbf_gen."""
     import cbuild
-    monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
+        yield
