@@ -7,7 +7,8 @@ the paper, not taken from the package:
   ``xdot = Rot_z(theta) (B^T)^{-1} R u`` with a numerical inverse of ``B^T``, against
   ``models`` at headings theta != 0, and against a simulated closed loop that turns;
 * the continuous-time condition the QP imposes at each sample (the paper's constraint (CLF)
-  with the fixed-time term of eq. (rho)),
+  with the fixed-time term of eq. (rho); selected explicitly where the spec offers another
+  QP row),
 
       d/dt H(x(t), t) |_{t = t_k^+}  >=  -rho(H(x_k, t_k)) + delta - eps_k,
 
@@ -174,8 +175,20 @@ def test_the_closed_loop_tests_reference_agrees():
 # ------------------------------------------------------------------- closed loops
 
 
+def continuous(text: str) -> str:
+    """The spec with the paper's continuous-time constraint (CLF) selected where the spec
+    format offers a choice of the QP row ([defaults] constraint = "continuous"): the
+    condition checked here is that constraint's."""
+    from dataclasses import fields
+
+    from tfcbf_gen.spec import Tuning
+    if "constraint" not in {f.name for f in fields(Tuning)}:
+        return text  # only the continuous row exists
+    return text.replace("[defaults]\n", '[defaults]\nconstraint = "continuous"\n', 1)
+
+
 def _runs(text: str, tmp_path):
-    spec = parse_spec(text, str(tmp_path / "ref.toml"))
+    spec = parse_spec(continuous(text), str(tmp_path / "ref.toml"))
     design = build(spec)
     deltas = api.deltas(design)
     py = simulate(design, {k: v.value for k, v in deltas.items()})
