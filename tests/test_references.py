@@ -270,12 +270,15 @@ def test_barrier_condition_with_drift_python(drift_runs):
 
 
 def test_barrier_condition_with_drift_c(drift_runs, tmp_path):
-    """The same check on the C closed loop (the generated step and the C harness)."""
-    spec, design, deltas, _ = drift_runs
+    """The same check on the C closed loop (the generated step and the C harness), which is
+    also the Python loop bit for bit: a closed loop where the drift term matters."""
+    spec, design, deltas, py = drift_runs
     c = c_harness.run_c(design, deltas, tmp_path / "c.csv")
     check_plant(c, "a", drift_rate, spec.dt)
     assert check_barrier_condition(c, design, deltas, "a", drift_rate) > 200
     assert robustness(spec, c)["a"].robustness > 0
+    for got, ref in zip(_series(c, "a"), _series(py, "a")):
+        assert np.array_equal(got, ref)
 
 
 def test_turning_omnidirectional_closed_loop(tmp_path):
@@ -288,6 +291,9 @@ def test_turning_omnidirectional_closed_loop(tmp_path):
     assert check_barrier_condition(py, design, deltas, "r", omni_rate) > 50
     rob = robustness(spec, py)["r"]
     assert rob.satisfied and rob.robustness > 0.05, rob
+    c = c_harness.run_c(design, deltas, tmp_path / "c.csv")  # the C loop turns the same way
+    for got, ref in zip(_series(c, "r"), _series(py, "r")):
+        assert np.array_equal(got, ref)
     # a usable input: changes of u reverse direction in fewer than 5 % of the periods
     du = np.diff(py.u["r"][len(theta) // 2:], axis=0)
     flips = np.mean(np.any(du[1:] * du[:-1] < -1e-6, axis=1))
