@@ -312,3 +312,33 @@ def test_claim_delta_is_the_full_gradient_norm():
         assert math.sqrt(2) <= run.deltas[n] <= 1.415, run.deltas
     for n, d in run.deltas.items():
         assert run.traj.grad_norm[n].max() <= d, n
+
+
+def test_claim_figure_dashed_line_is_the_exact_level(tmp_path, monkeypatch):
+    """"the dashed line labelled -eps_max is -1.1 V*, the `exact.target` of `bounds`": the
+    barrier figure of `simulate --plots` draws, per agent, a dashed line at -exact.target."""
+    import cbuild
+    from tfcbf_gen import commands, plots
+    path = tmp_path / "fig_team.toml"
+    path.write_text(cbuild.small_team_spec("fig_team"))
+    figures = []
+    real = plots._barriers
+
+    def capture(*args, **kwargs):
+        figures.append(real(*args, **kwargs))
+        return figures[-1]
+
+    monkeypatch.setattr(plots, "_barriers", capture)
+    commands.simulate(str(path), backend="python", qp="tiny", output=str(tmp_path / "t.csv"),
+                      plots=str(tmp_path / "plots"))
+    from tfcbf_gen.spec import load_spec
+    design = build(load_spec(path))
+    (fig,) = figures
+    for ax, ab in zip(fig.axes, design.agents):
+        n = ab.agent.name
+        level = fixed_time_bounds(design, ab, ab.agent.tuning.delta)["exact"]["target"]
+        v_star = fixed_time_bounds(design, ab, ab.agent.tuning.delta)["exact"]["V_star"]
+        assert level == pytest.approx(1.1 * v_star, rel=1e-12)
+        dashed = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
+        assert len(dashed) == 1 and "epsilon_{max}" in dashed[0].get_label(), n
+        assert list(dashed[0].get_ydata()) == [-level, -level], n
