@@ -342,3 +342,15 @@ def test_claim_figure_dashed_line_is_the_exact_level(tmp_path, monkeypatch):
         dashed = [ln for ln in ax.get_lines() if ln.get_linestyle() == "--"]
         assert len(dashed) == 1 and "epsilon_{max}" in dashed[0].get_label(), n
         assert list(dashed[0].get_ydata()) == [-level, -level], n
+
+
+def test_the_number_check_holds_the_printed_digits():
+    """check_number accepts exactly the values that print as the README's string."""
+    for printed, ok, bad in (("0.5593", 0.55934999, 0.559351), ("12.5", 12.549, 12.551),
+                             ("4.35e-23", 4.3549e-23, 4.3551e-23), ("-3.57", -3.5749, -3.576),
+                             ("0", 0.0, 1e-300)):
+        check_number(printed, ok, "ok")
+        with pytest.raises(AssertionError):
+            check_number(printed, bad, "bad")
+    rows = tables_after("x\n**t**\n\n| a | b |\n|---|---|\n| 1 | 2 |\n", "**t**")
+    assert rows == [{"a": "1", "b": "2"}]
