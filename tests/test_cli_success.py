@@ -33,6 +33,8 @@ NAME = "cli_team"
 NUMBER = (float, int)
 OPT_NUMBER = (float, int, type(None))
 CHECK = {"passed": bool, "margin": NUMBER, "at": str}
+CHATTER = {"alternating_fraction": NUMBER, "longest_run": int, "max_jump": NUMBER,
+           "periods": int}
 BOUNDS_AGENT = {
     "delta": NUMBER, "delta_method": str, "delta_note": str, "delta_gradient": str,
     "delta_estimates": {"fixed": OPT_NUMBER, "analytic": OPT_NUMBER, "sampled": OPT_NUMBER,
@@ -44,6 +46,11 @@ BOUNDS_AGENT = {
     "exact": {"V_star": NUMBER, "target": NUMBER, "T": OPT_NUMBER},
     "guarantee": {"first_deadline": NUMBER, "T": OPT_NUMBER, "deadlines_before_T": [str],
                   "worst_margin": NUMBER, "satisfaction_guaranteed": bool},
+    "constraint": str,
+    "sampled_loop": {"dt": NUMBER, "a3": NUMBER, "a3_method": str, "V_star": NUMBER,
+                     "level": NUMBER, "T": OPT_NUMBER, "guaranteed": bool, "reaching": bool,
+                     "staying": bool, "dt_max": OPT_NUMBER, "note": str, "warnings": [str],
+                     "chatter": CHATTER},
 }
 ROBUSTNESS_AGENT = {"robustness": OPT_NUMBER, "satisfied": bool,
                     "operators": [{"text": str, "robustness": OPT_NUMBER}]}
@@ -134,7 +141,10 @@ def test_generate_then_check(team):
 def test_simulate_python_and_c_plot_and_robustness(team):
     d, path, spec, design, deltas, traj = team
     py_csv, c_csv, plots, plots2 = d / "py.csv", d / "c.csv", d / "plots", d / "plots2"
-    cli("simulate", path, "-o", py_csv, "--plots", plots, cwd=d)
+    summary = json.loads(cli("simulate", path, "-o", py_csv, "--plots", plots, "--json",
+                             cwd=d).stdout)
+    conforms(summary, {"agents": {a.name: CHATTER for a in spec.agents}, "trajectory": str})
+    assert Path(summary["trajectory"]).resolve() == py_csv.resolve()
     cli("simulate", path, "--backend", "c", "-o", c_csv, cwd=d)
     py, c = read_csv(py_csv), read_csv(c_csv)
     assert list(py.columns) == list(c.columns) == traj.columns()

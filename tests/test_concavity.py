@@ -1,8 +1,8 @@
 """The concavity claim (the paper's Assumption 2), checked numerically: every predicate the
 spec reader accepts is concave in the stacked states, as built into the barrier.
 
-For each accepted spec used by the tests (specs/*.toml and every TOML string in tests/*.py
-that parses), each term's h_j (``AgentBarrier.h_function``, after predicate_form and
+For each accepted spec used by the tests (specs/*.toml, tests/specs/*.toml and every TOML
+string in tests/*.py that parses), each term's h_j (``AgentBarrier.h_function``, after predicate_form and
 smoothing) and the raw predicate (``rhs - lhs``, exact norms, as the robustness monitor
 evaluates it) must satisfy, on random pairs in the analysis domain,
 
@@ -31,7 +31,8 @@ PAIRS = 300
 
 
 def accepted_specs() -> list[tuple[str, str]]:
-    found = [(str(p.relative_to(ROOT)), p.read_text()) for p in sorted(ROOT.glob("specs/*.toml"))]
+    files = sorted(ROOT.glob("specs/*.toml")) + sorted(ROOT.glob("tests/specs/*.toml"))
+    found = [(str(p.relative_to(ROOT)), p.read_text()) for p in files]
     for path in sorted((ROOT / "tests").glob("*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Constant) and isinstance(node.value, str) \

@@ -54,7 +54,7 @@ def conditions(dt: float, a3: float, V_t: float, V_0: float, H_top: float, alpha
     hs = np.linspace(-V_t, max(H_top, -V_t), GRID)
     hs = np.concatenate([hs, [0.0]] if -V_t < 0.0 < H_top else [hs])
     lowest = min(h - dt * rho(float(h), alpha, beta, g1, g2) for h in hs) - dt * a3
-    return reach, lowest >= -V_t
+    return bool(reach), bool(lowest >= -V_t)  # Python bools: JSON (bounds --json) needs them
 
 
 def sampled_guarantee(ab, delta: float, t: np.ndarray, H: np.ndarray, dt: float) -> dict:
