@@ -123,6 +123,13 @@ MUTANTS = [
            ((PY + "robustness.py", '(rhs - lhs if pred.op == "<=" else lhs - rhs)',
              '(lhs - rhs if pred.op == "<=" else rhs - lhs)'),),
            ("tests/test_robustness.py",)),
+    Mutant("sampled_cap_py_c", "the sampled row's cap theta w / (dt kappa) instead of "
+                               "theta w^2 / (dt kappa), Python and C",
+           ((PY + "controller.py", "cap = theta * w * w / (dt * kappa)",
+             "cap = theta * w / (dt * kappa)"),
+            (C + "tfcbf_step.c", "cap = theta * w * w / (dt * kappa);",
+             "cap = theta * w / (dt * kappa);")),
+           ("tests/test_sampled.py",)),
     Mutant("compare_states_only", "compare decides on the states only",
            ((PY + "reports.py", "failed = [k for k in COMPARED if not err[k] <= tol]",
              'failed = [k for k in ("x",) if not err[k] <= tol]'),),
