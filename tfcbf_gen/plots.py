@@ -5,14 +5,16 @@
 writes into ``DIR``
 
 * ``barriers.png``: ``H^k(t)`` per agent (one panel each, as the paper's Figs. 1 and 3), the
-  zero level, ``-eps_max^k`` dashed when given, the switching instants dotted when a design
-  is given.  Values that are not finite or above ``1e6`` (no term active: ``H ~ 1e20``) are
+  zero level, ``-eps_max^k`` dashed and the fixed-time bound ``T_k`` dash-dotted when given,
+  the switching instants dotted when a design is given.  Values that are not finite or above ``1e6`` (no term active: ``H ~ 1e20``) are
   left out so that the y-range stays readable.
 * ``paths.png``: the planar paths of the agents with a two-component position ``p`` (without
   a spec: the columns ``A.x0``, ``A.x1``), start (circle) and end (square) markers, heading
   triangles every ``heading_every`` seconds for robots with an orientation state (the
-  omnidirectional model's ``theta``), equal axes (the paper's Fig. 2).
-* ``inputs.png``: the inputs of each agent over time.
+  omnidirectional model's ``theta``), equal axes (the paper's Fig. 2); with a design, the
+  task regions of :mod:`tfcbf_gen.plot_tasks` (goal discs, and relative discs at t*).
+* ``inputs.png``: the inputs of each agent over time; the y-range leaves out the extreme
+  0.5 % at each end (early spikes would squash the rest), and says so with the peak.
 * ``slack.png``: the slack ``eps_k`` of each agent over time.
 
 Without a spec (a CSV alone) the agents are found from the column names and every figure
@@ -25,7 +27,6 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +39,8 @@ from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
 from matplotlib.path import Path as MplPath
 
-from .errors import TfcbfError
+from . import columns as schema
+from .errors import output_error
 from .trajio import Table
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -48,7 +50,6 @@ if TYPE_CHECKING:  # pragma: no cover
 
 DPI = 120
 H_CLIP = 1e6  # H above this (or not finite) is not drawn
-_COLUMN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)\.(x\d+|u\d+|H|eps)")
 _INPUT_UNITS = {"omnidirectional": "wheel rate [rad/s]", "single_integrator": "velocity [m/s]"}
 
 
@@ -72,11 +73,14 @@ class _Series:
 
 def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
              design: "Design | None" = None, eps_max: Mapping[str, float] | None = None, *,
-             out_dir: str | os.PathLike, heading_every: float | None = None) -> list[Path]:
+             out_dir: str | os.PathLike, heading_every: float | None = None,
+             fixed_time: Mapping[str, float] | None = None) -> list[Path]:
     """Write ``barriers.png``, ``paths.png``, ``inputs.png``, ``slack.png`` into ``out_dir``
     (created if needed); return their paths in that order.
 
-    ``eps_max`` maps agent names to the residual bound drawn at ``-eps_max``;
+    ``eps_max`` maps agent names to the residual bound drawn at ``-eps_max``; ``fixed_time``
+    maps them to the fixed-time bound T_k (s), drawn as a vertical line: by t = T_k,
+    H^k >= -eps_max^k (Proposition 1);
     ``heading_every`` (s) spaces the heading triangles (default: a round step giving about
     ten triangles over the run, 10 s for the paper's 90 s)."""
     if spec is None and design is not None:
@@ -91,10 +95,10 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # e.g. a file of that name
-        raise TfcbfError(f"cannot create the figure folder {out}: "
-                         f"{exc.strerror or exc}") from None
-    figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching)),
-               ("paths.png", _paths(t, series, heading_every)),
+        raise output_error(exc, out, "the figure folder") from None
+    figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching,
+                                          fixed_time or {})),
+               ("paths.png", _paths(t, series, heading_every, _regions(design, t, series))),
                ("inputs.png", _inputs(t, series)),
                ("slack.png", _slack(t, series))]
     paths = []
@@ -108,7 +112,7 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
 
 def _read(data, spec) -> tuple[np.ndarray, list[_Series]]:
     if isinstance(data, Table):
-        return np.asarray(data.column("t"), dtype=float), _table_series(data, spec)
+        return np.asarray(data.column(schema.TIME), dtype=float), _table_series(data, spec)
     if hasattr(data, "t") and hasattr(data, "x"):
         return np.asarray(data.t, dtype=float), _trajectory_series(data, spec)
     raise TypeError(f"expected a trajio.Table or a sim.Trajectory, got {type(data).__name__}")
@@ -117,7 +121,7 @@ def _read(data, spec) -> tuple[np.ndarray, list[_Series]]:
 def _agent_names(table: Table) -> list[str]:
     names: list[str] = []
     for c in table.columns:
-        m = _COLUMN.fullmatch(c)
+        m = schema.COLUMN.fullmatch(c)
         if m and m.group(1) not in names:
             names.append(m.group(1))
     return names
@@ -127,8 +131,8 @@ def _table_series(table: Table, spec) -> list[_Series]:
     names = [a.name for a in spec.agents] if spec is not None else _agent_names(table)
     out = []
     for name in names:
-        opt = {k: table.column(f"{name}.{k}") if f"{name}.{k}" in table.columns else None
-               for k in ("H", "eps")}
+        opt = {k: table.column(col) if col in table.columns else None
+               for k, col in (("H", schema.barrier(name)), ("eps", schema.slack(name)))}
         out.append(_series(name, table.block(name, "x"), table.block(name, "u"),
                            opt["H"], opt["eps"], spec))
     return out
@@ -178,14 +182,15 @@ def _no_data(ax, what: str) -> None:
     ax.set_yticks([])
 
 
-def _barriers(t, series, eps_max: Mapping[str, float], switching) -> Figure:
+def _barriers(t, series, eps_max: Mapping[str, float], switching,
+              fixed_time: Mapping[str, float]) -> Figure:
     fig = _figure(8.0, 0.6 + 2.2 * max(len(series), 1))
     axes = _panels(fig, len(series))
     for ax, s in zip(axes, series):
         ax.set_title(f"barrier $H^{{{s.name}}}(t)$")
         ax.set_ylabel("H")
         if s.H is None:
-            _no_data(ax, f"no column {s.name}.H")
+            _no_data(ax, f"no column {schema.barrier(s.name)}")
             continue
         H = np.asarray(s.H, dtype=float)
         shown = np.where(np.isfinite(H) & (H <= H_CLIP), H, np.nan)
@@ -198,6 +203,9 @@ def _barriers(t, series, eps_max: Mapping[str, float], switching) -> Figure:
             levels.append(-e)
         for k, sw in enumerate(v for v in switching.get(s.name, ()) if t[0] <= v <= t[-1]):
             ax.axvline(sw, color="0.5", ls=":", lw=1.0, label="switching" if k == 0 else None)
+        T = fixed_time.get(s.name)
+        if T is not None and math.isfinite(T) and t[0] <= T <= t[-1]:
+            ax.axvline(T, color="C2", ls="-.", lw=1.0, label=f"$T_{{{s.name}}}$ = {T:.3g} s")
         _clip(ax, shown, levels)
         ax.grid(alpha=0.3)
         ax.legend(loc="best", fontsize=8)
@@ -243,10 +251,18 @@ def _heading_marker(theta: float) -> MarkerStyle:
     return MarkerStyle(MplPath(verts, codes))
 
 
-def _paths(t, series, heading_every: float) -> Figure:
+def _regions(design, t, series) -> list:
+    """The task discs (:mod:`tfcbf_gen.plot_tasks`) when a design is given."""
+    if design is None:
+        return []
+    from .plot_tasks import task_regions
+    return task_regions(design, t, {s.name: s.x for s in series})
+
+
+def _paths(t, series, heading_every: float, regions=()) -> Figure:
     fig = _figure(7.0, 6.5)
     ax = fig.subplots()
-    ax.set_title("paths")
+    ax.set_title("paths and task regions" if regions else "paths")
     drawn = 0
     for k, s in enumerate(series):
         if s.position is None:
@@ -268,7 +284,11 @@ def _paths(t, series, heading_every: float) -> Figure:
     if not drawn:
         _no_data(ax, "no planar positions in the data")
         return fig
-    proxies = [Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", label="start"),
+    colours = {s.name: f"C{k % 10}" for k, s in enumerate(series)}
+    from .plot_tasks import draw_regions
+    region_entries = draw_regions(ax, regions, colours) if regions else []
+    _path_limits(ax, series, regions)
+    proxies = region_entries + [Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", label="start"),
                Line2D([], [], color="0.3", marker="s", ls="none", label="end")]
     if any(s.heading is not None and s.position is not None for s in series):
         proxies.append(Line2D([], [], color="0.3", marker=_heading_marker(0.0), ms=11, ls="none",
@@ -283,6 +303,27 @@ def _paths(t, series, heading_every: float) -> Figure:
     return fig
 
 
+def _path_limits(ax, series, regions) -> None:
+    """The view: every path and every goal disc, padded by 8 %; relative discs (which can be
+    large, e.g. 7.7 m) are clipped rather than allowed to shrink the paths."""
+    xs, ys = [], []
+    for s in series:
+        if s.position is not None:
+            xs.append(s.x[:, s.position[0]])
+            ys.append(s.x[:, s.position[1]])
+    for r in regions:
+        if not r.relative:
+            xs.append(np.array([r.centre[0] - r.radius, r.centre[0] + r.radius]))
+            ys.append(np.array([r.centre[1] - r.radius, r.centre[1] + r.radius]))
+    x, y = np.concatenate(xs), np.concatenate(ys)
+    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
+    if x.size == 0 or y.size == 0:
+        return
+    pad = 0.08 * max(float(np.ptp(x)), float(np.ptp(y)), 1.0)
+    ax.set_xlim(float(x.min()) - pad, float(x.max()) + pad)
+    ax.set_ylim(float(y.min()) - pad, float(y.max()) + pad)
+
+
 def _inputs(t, series) -> Figure:
     fig = _figure(8.0, 0.6 + 2.2 * max(len(series), 1))
     axes = _panels(fig, len(series))
@@ -295,9 +336,33 @@ def _inputs(t, series) -> Figure:
         for i in range(s.u.shape[1]):
             label = s.input_names[i] if i < len(s.input_names) else f"u{i}"
             ax.plot(t, s.u[:, i], lw=1.2, label=label)
+        _input_scale(ax, t, s.u)
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8, ncol=min(s.u.shape[1], 4))
     return _finish_time_axes(fig, axes, t, bool(series))
+
+
+INPUT_QUANTILE = 0.005  # the inputs' y-range covers all but this fraction at each end
+
+
+def _input_scale(ax, t, u: np.ndarray) -> None:
+    """A y-range that short spikes (the first periods, where the slack and the input bound
+    act) do not squash: the [0.5 %, 99.5 %] quantiles of the samples, padded by 10 %.  When
+    that clips samples, the panel says so, with the peak and when it happens."""
+    finite = u[np.isfinite(u)]
+    if finite.size == 0:
+        return
+    lo, hi = np.quantile(finite, [INPUT_QUANTILE, 1.0 - INPUT_QUANTILE])
+    full_lo, full_hi = float(finite.min()), float(finite.max())
+    pad = 0.1 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.1
+    lo, hi = lo - pad, hi + pad
+    if full_lo >= lo and full_hi <= hi:
+        return  # nothing clipped: matplotlib's own range
+    ax.set_ylim(lo, hi)
+    peak = full_hi if abs(full_hi) >= abs(full_lo) else full_lo
+    row = int(np.argmax(np.any(u == peak, axis=1)))
+    ax.text(0.01, 0.97, f"y-range clipped; peak {peak:.4g} at t = {t[row]:.4g} s",
+            transform=ax.transAxes, ha="left", va="top", fontsize=7, color="0.35")
 
 
 def _slack(t, series) -> Figure:

@@ -1,4 +1,4 @@
-"""Report formatting: the text and data each command prints, and the one JSON writer.
+"""Report formatting: the text and data each command prints (JSON through :mod:`jsonio`).
 
 Everything here returns strings or JSON-ready dicts and never prints; the command bodies in
 :mod:`tfcbf_gen.commands` decide where the output goes.
@@ -6,11 +6,12 @@ Everything here returns strings or JSON-ready dicts and never prints; the comman
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 from . import analysis, api, c_harness
+from . import columns as schema
+from .jsonio import to_json
 from .printer import format_number, to_text
 
 # Python vs C closed-loop tolerances, on every column of the trajectory (t, x, u, H, eps):
@@ -18,19 +19,6 @@ from .printer import format_number, to_text
 # they must agree bit for bit; with OSQP on the Python side, to 1e-5.
 TOLERANCE = {"tiny": 0.0, "osqp": 1e-5}
 COMPARED = ("t", "x", "u", "H", "eps")
-
-
-def to_json(data) -> str:
-    """Standard JSON (sorted keys): NaN and infinities, which JSON cannot carry, become null."""
-    def clean(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        return v
-    return json.dumps(clean(data), sort_keys=True, indent=2, allow_nan=False)
 
 
 # ------------------------------------------------------------------------------ check
@@ -201,8 +189,8 @@ def compare_data(spec, qp: str = "tiny") -> dict:
             n = a.name
             err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
             err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
-            err["eps"] = max(err["eps"], worst(py.eps[n] - c.column(f"{n}.eps")))
-            hp, hc = py.H[n], c.column(f"{n}.H")
+            err["eps"] = max(err["eps"], worst(py.eps[n] - c.column(schema.slack(n))))
+            hp, hc = py.H[n], c.column(schema.barrier(n))
             both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
             with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
                 err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))
