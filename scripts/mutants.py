@@ -99,7 +99,7 @@ MUTANTS = [
              "np.minimum(right, np.concatenate(([np.inf], running[:-1])))[inside]"),),
            ("tests/test_robustness.py",)),
     Mutant("guarantee_strict_margin", "satisfaction guaranteed only for a margin > 0",
-           ((PY + "analysis.py", "not late and worst >= 0", "not late and worst > 0"),),
+           ((PY + "analysis.py", "not before_T and worst >= 0", "not before_T and worst > 0"),),
            ("tests/test_guarantee.py",)),
     Mutant("guarantee_deadline_at_T", "a deadline at T counted as before T",
            ((PY + "analysis.py", "if d.tstar < T:", "if d.tstar <= T:"),),
