@@ -16,3 +16,14 @@ import pytest  # noqa: E402
 def repo_root() -> Path:
     """The repository checkout (specs/ and generated/ live here)."""
     return Path(_HERE).parent
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _isolated_cache():
+    """The whole run uses its private TFCBF_CACHE (delta estimates, harness builds), also in
+    module- and session-scoped fixtures (set up before any function-scoped fixture) and in
+    the CLI subprocesses the tests start: no test reads or writes ~/.cache/tfcbf_gen."""
+    import cbuild
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
+        yield
