@@ -32,7 +32,7 @@ import m4run
 from tfcbf_gen import api, codegen
 from tfcbf_gen.c_harness import harness_dir
 from tfcbf_gen.cfloat import FloatCleanError, float_clean, remaining_double
-from tfcbf_gen.firmware import M4_FLAGS
+from tfcbf_gen.firmware import M4_FLAGS, M4_LINK
 from tfcbf_gen.models import dynamics_function
 from tfcbf_gen.robustness import robustness
 from tfcbf_gen.sim import plant_function
@@ -207,6 +207,48 @@ def test_the_nm_gate_can_fail(folders, tmp_path):
                 src, "-o", obj])
     undefined = cbuild.run([cbuild.find_tool("arm-none-eabi-nm"), "-u", obj]).stdout.split()
     assert {"sqrt", "exp"} & set(undefined) and any(s.startswith("__aeabi_d") for s in undefined)
+
+
+MINMAX_C = """#include <stdio.h>
+#include <string.h>
+#include "tfcbf_types.h"
+static unsigned long bits(float v)
+{
+    unsigned int u;
+    memcpy(&u, &v, sizeof u);
+    return (unsigned long)u;
+}
+int main(void)
+{
+    volatile float v[] = {0.0f, -0.0f, 1.0f, -1.0f, 2.5f, 1e-40f, -1e-40f, HUGE_VALF,
+                          -HUGE_VALF, NAN, -NAN};
+    int n = (int)(sizeof v / sizeof v[0]), i, j, bad = 0;
+    for (i = 0; i < n; ++i) {
+        for (j = 0; j < n; ++j) {
+            bad += bits(TFCBF_FMIN(v[i], v[j])) != bits(fminf(v[i], v[j]));
+            bad += bits(TFCBF_FMAX(v[i], v[j])) != bits(fmaxf(v[i], v[j]));
+        }
+    }
+    printf("pairs %d differ %d\\n", n * n, bad);
+    return 0;
+}
+"""
+
+
+def test_float_fmin_fmax_are_newlibs_to_the_bit(folders, tmp_path):
+    """The float build's inline TFCBF_FMIN/FMAX (tfcbf_types.h) return, on the emulated M4,
+    the very bits of newlib's fminf/fmaxf for every pair of special values (NaN either
+    side, +0/-0, subnormals, infinities): the mmin of the barrier keeps newlib's results."""
+    arm = cbuild.find_tool("arm-none-eabi-gcc")
+    _, _, folder = folders["paper_example"]
+    src = tmp_path / "minmax.c"
+    src.write_text(MINMAX_C)
+    exe = tmp_path / "minmax.elf"
+    cbuild.run([arm, "-std=c99", "-O2", *M4_FLAGS, "-DTFCBF_REAL_FLOAT",
+                "-DTFCBF_EXAMPLE_SEMIHOSTING", "-fno-builtin", f"-I{folder}", src,
+                folder / "example" / "startup_mps2_an386.c", "-T",
+                folder / "example" / "mps2_an386.ld", *M4_LINK, "-o", exe, "-lm"])
+    assert m4run.run(exe, "m4").split() == ["pairs", "121", "differ", "0"]
 
 
 # ----------------------------------------------------------------------------- link safety

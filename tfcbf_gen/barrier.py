@@ -110,9 +110,10 @@ class AgentBarrier:
     function: ca.Function  # (xbar, t, mask) -> (H, dHdx_k, dHdxbar, dHdt)
     h_function: ca.Function  # xbar -> (h_1 .. h_p)
     warnings: tuple[str, ...]
-    # (xbar, t, mask) -> |d2H/dx_k2|_F, the local curvature of H in the own states, which
-    # the sampled-data row of :mod:`tfcbf_gen.controller` takes for the Lipschitz constant
-    # of dH/dx_k over one period
+    # (xbar, t, mask) -> (H, dHdx_k, dHdt, L): L = |d2H/dx_k2|_F is the local curvature of H
+    # in the own states, which the sampled-data row of :mod:`tfcbf_gen.controller` takes for
+    # the Lipschitz constant of dH/dx_k over one period; the generated C of a sampled agent
+    # evaluates H and its derivatives with it (one pass)
     curvature: ca.Function | None = None
     dt: float = math.nan  # the spec's controller period
 
@@ -303,13 +304,19 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
     eta = agent.tuning.eta
     H = m - ca.log(ca.sum1(ca.exp(-eta * (btv - m)))) / eta
     grad = ca.gradient(H, xs)
+    dHdt = ca.jacobian(H, t)
     fn = ca.Function(f"{spec.name}_{agent.name}_barrier", [xs, t, mask],
-                     [ca.densify(v) for v in (H, grad[own], grad, ca.jacobian(H, t))],
+                     [ca.densify(v) for v in (H, grad[own], grad, dHdt)],
                      ["xbar", "t", "mask"], ["H", "dH_dx", "dH_dxbar", "dH_dt"])
+    # The sampled row's curvature L = |d2H/dx_k2|_F, in one function with the outputs of `fn`
+    # that the step needs: the Hessian reuses the nodes of H and of its gradient (the same
+    # operations, hence the same values to the bit as `fn`), so the generated C runs the
+    # forward pass and the gradient once.
     hess = ca.jacobian(grad[own], xs)[:, own]
     curv_fn = ca.Function(f"{spec.name}_{agent.name}_curv", [xs, t, mask],
-                          [ca.densify(ca.sqrt(ca.sumsqr(hess)))], ["xbar", "t", "mask"],
-                          ["L"])
+                          [ca.densify(v) for v in (H, grad[own], dHdt,
+                                                   ca.sqrt(ca.sumsqr(hess)))],
+                          ["xbar", "t", "mask"], ["H", "dH_dx", "dH_dt", "L"])
     switching = switching_instants(terms)
     return AgentBarrier(agent, names, offsets, own, int(xs.numel()), eta, tuple(designs),
                         switching, fn, h_fn, tuple(dict.fromkeys(warnings)), curv_fn,

@@ -126,6 +126,22 @@ def _blocks(b: AgentBarrier) -> list[tuple[str, int]]:
     return list(zip(b.neighbours, b.offsets))
 
 
+def _eval_code(prefix: str, sampled: bool) -> dict[str, str]:
+    """The barrier call of ``<prefix>_eval``: with the sampled row, ``<prefix>_curv``
+    (H, dH/dx_k, dH/dt and the curvature L into ``dt_L[1]``, in one evaluation), else
+    ``<prefix>_barrier`` (``dt_L[1]`` stays 0; dH/dxbar, which the step does not need, is
+    not written: CasADi skips a null output)."""
+    if sampled:
+        return {"eval_doc": f"The sampled row: {prefix}_curv gives H, its derivatives and the"
+                            "\n * curvature L (into dt_L[1]) in one evaluation.",
+                "eval_call": "    res[2] = dt_L;\n    res[3] = dt_L + 1;\n"
+                             f"    if ({prefix}_curv(arg, res, iw, w, 0) != 0) {{\n"}
+    return {"eval_doc": "The continuous row: the curvature L is not evaluated.",
+            "eval_call": "    res[2] = 0; /* dH/dxbar: not needed by the step */\n"
+                         "    res[3] = dt_L;\n"
+                         f"    if ({prefix}_barrier(arg, res, iw, w, 0) != 0) {{\n"}
+
+
 def _agent_code(code: AgentCode) -> tuple[str, str]:
     b, prefix = code.barrier, code.prefix
     a = b.agent
@@ -144,6 +160,7 @@ def _agent_code(code: AgentCode) -> tuple[str, str]:
                 slack_weight=c_real(t.slack_weight), fns=code.fns,
                 sampled=int(t.constraint == "sampled"), dt=c_real(b.dt),
                 theta=c_real(t.sampled_step),
+                **_eval_code(prefix, t.constraint == "sampled"),
                 **_sizes(f"{prefix}_barrier", f"{prefix}_dyn", b.curvature.name()))
     return (_template("agent_decl.h.in").substitute(subs),
             _template("agent.c.in").substitute(subs))

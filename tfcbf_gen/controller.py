@@ -38,7 +38,10 @@ curvature along the radius is 0 while the tangential curvature is ``1/|e|``, so 
 ``c_s = theta |e| / dt`` and the state approaches the centre geometrically instead of jumping
 over it (a cap with the curvature along ``v`` only does not help there; README, Sampling).
 Far from the top (``c <= theta w^2 / (dt L |v|^2)``) the row is the paper's (CLF)
-unchanged; ``c <= 0`` is never capped, so the curvature is only evaluated where ``c > 0``.
+unchanged; ``c <= 0`` is never capped, so the curvature is only needed where ``c > 0``.  Here it
+is evaluated only there; the generated C of a sampled agent evaluates it with the barrier in
+one CasADi function (``<prefix>_curv``: the Hessian reuses the forward pass and the
+gradient), whose H and derivatives are the same operations, hence the same values.
 The QP keeps one linear row and stays exact.  What this implies for the sampled loop is
 stated by :func:`tfcbf_gen.sampled.sampled_guarantee`.
 
@@ -164,7 +167,7 @@ class Controller:
                 for i in range(self.m):
                     s += g[i * n + r] * (a[i] / self.q[i])
                 vv += s * s
-            L = float(self._curv(xbar, t, mask)[0][0])
+            L = float(self._curv(xbar, t, mask)[3][0])
             cs = sampled_cap(c, w, vv, L, self.dt, self.theta)
         return TaskRow(a, cs, H, dbar, c)
 

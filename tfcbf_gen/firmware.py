@@ -36,6 +36,9 @@ M4_LINK = ("-nostartfiles", "--specs=rdimon.specs", "-Wl,--gc-sections")
 QEMU_M4 = ("qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config",
            "enable=on,target=native")
 
+# Maths functions the float build evaluates inline (tfcbf_types.h), not through libm.
+INLINE_FLOAT = ("fmin", "fmax")
+
 # Units of the built-in models' states and inputs (the paper's Section IV for the robot).
 _UNITS = {"omnidirectional": {"px": "m", "py": "m", "theta": "rad", "w1": "rad/s",
                               "w2": "rad/s", "w3": "rad/s"}}
@@ -152,7 +155,7 @@ def readme(design: Design, deltas: dict[str, float], libm: list[str]) -> str:
         name=name, NAME=name.upper(), spec_file=Path(spec.path).name, dt=repr(spec.dt), horizon=repr(spec.horizon),
         agents="\n".join(agents), m4_flags=" ".join(M4_FLAGS),
         libm=", ".join(f"`{f}`" for f in libm) or "none",
-        libm_float=", ".join(f"`{f}f`" for f in libm) or "none",
+        libm_float=", ".join(f"`{f}f`" for f in libm if f not in INLINE_FLOAT) or "none",
         n_agents=len(design.agents), first=design.agents[0].agent.name,
         FIRST=f"{name}_{design.agents[0].agent.name}".upper())
 

@@ -45,14 +45,14 @@ const tfcbf_agent_config paper_example_r1_config = {
 /* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
  * dynamics, in a frame of their own that is released before the QP runs: the step's
  * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
- * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
- * TFCBF_ERR_EVAL. */
+ * their sum.  The sampled row: paper_example_r1_curv gives H, its derivatives and the
+ * curvature L (into dt_L[1]) in one evaluation.
+ * Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_r1_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
-                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *dH_dx, tfcbf_real *dt_L, tfcbf_real *f,
                                          tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dxbar[9];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_W, 1)))];
     int iw[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_IW, 1)))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_ARG, 1)))];
@@ -65,9 +65,9 @@ static TFCBF_NOINLINE int paper_example_r1_eval(const tfcbf_real *xbar, tfcbf_re
     arg[2] = mask;
     res[0] = H;
     res[1] = dH_dx;
-    res[2] = dH_dxbar;
-    res[3] = dH_dt;
-    if (paper_example_r1_barrier(arg, res, iw, w, 0) != 0) {
+    res[2] = dt_L;
+    res[3] = dt_L + 1;
+    if (paper_example_r1_curv(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
     arg[0] = xbar + 0;
@@ -79,34 +79,15 @@ static TFCBF_NOINLINE int paper_example_r1_eval(const tfcbf_real *xbar, tfcbf_re
     return TFCBF_OK;
 }
 
-/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
- * mask of Step C recomputed: the same values as in _eval). */
-static TFCBF_NOINLINE int paper_example_r1_curvature(const tfcbf_real *xbar, tfcbf_real t,
-                                              tfcbf_real *L)
-{
-    tfcbf_real mask[3];
-    tfcbf_real w[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_W, 1)))];
-    int iw[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_IW, 1)))];
-    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_ARG, 1)))];
-    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_RES, 1)))];
-    (void)tfcbf_mask(3, paper_example_r1_deactivation, t, mask);
-    arg[0] = xbar;
-    arg[1] = &t;
-    arg[2] = mask;
-    res[0] = L;
-    return paper_example_r1_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
-}
-
 int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
     tfcbf_real dH_dx[3];
-    tfcbf_real dH_dt;
+    tfcbf_real dt_L[2] = {TFCBF_R(0.0), TFCBF_R(0.0)}; /* dH/dt, then the curvature L */
     tfcbf_real f[3];
     tfcbf_real g[9];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     tfcbf_real c;
-    tfcbf_real L;
     tfcbf_real vv;
     tfcbf_real wsum;
     int i;
@@ -116,7 +97,7 @@ int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    i = paper_example_r1_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    i = paper_example_r1_eval(xbar, t, H, dH_dx, dt_L, f, g);
     if (i == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
@@ -130,18 +111,15 @@ int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (i != TFCBF_OK) {
         return i;
     }
-    i = tfcbf_step_row(&paper_example_r1_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    i = tfcbf_step_row(&paper_example_r1_config, *H, dH_dx, dt_L[0], f, g, work, &c);
     if (i != TFCBF_OK) {
         return i;
     }
     if (paper_example_r1_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
-         * is positive, so a c <= 0 is never capped and needs no curvature */
+         * is positive, so a c <= 0 is never capped */
         wsum = tfcbf_step_directions(&paper_example_r1_config, work, g, &vv);
-        if (paper_example_r1_curvature(xbar, t, &L) != TFCBF_OK) {
-            return TFCBF_ERR_EVAL;
-        }
-        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_r1_config.dt, paper_example_r1_config.theta);
+        c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_r1_config.dt, paper_example_r1_config.theta);
     }
     return tfcbf_step_solve(&paper_example_r1_config, work, c, work + 3, u, eps);
 }
@@ -177,14 +155,14 @@ const tfcbf_agent_config paper_example_r2_config = {
 /* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
  * dynamics, in a frame of their own that is released before the QP runs: the step's
  * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
- * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
- * TFCBF_ERR_EVAL. */
+ * their sum.  The sampled row: paper_example_r2_curv gives H, its derivatives and the
+ * curvature L (into dt_L[1]) in one evaluation.
+ * Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_r2_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
-                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *dH_dx, tfcbf_real *dt_L, tfcbf_real *f,
                                          tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dxbar[9];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_W, 1)))];
     int iw[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_IW, 1)))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_ARG, 1)))];
@@ -197,9 +175,9 @@ static TFCBF_NOINLINE int paper_example_r2_eval(const tfcbf_real *xbar, tfcbf_re
     arg[2] = mask;
     res[0] = H;
     res[1] = dH_dx;
-    res[2] = dH_dxbar;
-    res[3] = dH_dt;
-    if (paper_example_r2_barrier(arg, res, iw, w, 0) != 0) {
+    res[2] = dt_L;
+    res[3] = dt_L + 1;
+    if (paper_example_r2_curv(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
     arg[0] = xbar + 3;
@@ -211,34 +189,15 @@ static TFCBF_NOINLINE int paper_example_r2_eval(const tfcbf_real *xbar, tfcbf_re
     return TFCBF_OK;
 }
 
-/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
- * mask of Step C recomputed: the same values as in _eval). */
-static TFCBF_NOINLINE int paper_example_r2_curvature(const tfcbf_real *xbar, tfcbf_real t,
-                                              tfcbf_real *L)
-{
-    tfcbf_real mask[3];
-    tfcbf_real w[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_W, 1)))];
-    int iw[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_IW, 1)))];
-    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_ARG, 1)))];
-    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_RES, 1)))];
-    (void)tfcbf_mask(3, paper_example_r2_deactivation, t, mask);
-    arg[0] = xbar;
-    arg[1] = &t;
-    arg[2] = mask;
-    res[0] = L;
-    return paper_example_r2_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
-}
-
 int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
     tfcbf_real dH_dx[3];
-    tfcbf_real dH_dt;
+    tfcbf_real dt_L[2] = {TFCBF_R(0.0), TFCBF_R(0.0)}; /* dH/dt, then the curvature L */
     tfcbf_real f[3];
     tfcbf_real g[9];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     tfcbf_real c;
-    tfcbf_real L;
     tfcbf_real vv;
     tfcbf_real wsum;
     int i;
@@ -248,7 +207,7 @@ int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    i = paper_example_r2_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    i = paper_example_r2_eval(xbar, t, H, dH_dx, dt_L, f, g);
     if (i == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
@@ -262,18 +221,15 @@ int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (i != TFCBF_OK) {
         return i;
     }
-    i = tfcbf_step_row(&paper_example_r2_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    i = tfcbf_step_row(&paper_example_r2_config, *H, dH_dx, dt_L[0], f, g, work, &c);
     if (i != TFCBF_OK) {
         return i;
     }
     if (paper_example_r2_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
-         * is positive, so a c <= 0 is never capped and needs no curvature */
+         * is positive, so a c <= 0 is never capped */
         wsum = tfcbf_step_directions(&paper_example_r2_config, work, g, &vv);
-        if (paper_example_r2_curvature(xbar, t, &L) != TFCBF_OK) {
-            return TFCBF_ERR_EVAL;
-        }
-        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_r2_config.dt, paper_example_r2_config.theta);
+        c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_r2_config.dt, paper_example_r2_config.theta);
     }
     return tfcbf_step_solve(&paper_example_r2_config, work, c, work + 3, u, eps);
 }
@@ -309,14 +265,14 @@ const tfcbf_agent_config paper_example_r3_config = {
 /* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
  * dynamics, in a frame of their own that is released before the QP runs: the step's
  * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
- * their sum.  Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or
- * TFCBF_ERR_EVAL. */
+ * their sum.  The sampled row: paper_example_r3_curv gives H, its derivatives and the
+ * curvature L (into dt_L[1]) in one evaluation.
+ * Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_r3_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
-                                         tfcbf_real *dH_dx, tfcbf_real *dH_dt, tfcbf_real *f,
+                                         tfcbf_real *dH_dx, tfcbf_real *dt_L, tfcbf_real *f,
                                          tfcbf_real *g)
 {
     tfcbf_real mask[3];
-    tfcbf_real dH_dxbar[9];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_W, 1)))];
     int iw[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_IW, 1)))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_ARG, 1)))];
@@ -329,9 +285,9 @@ static TFCBF_NOINLINE int paper_example_r3_eval(const tfcbf_real *xbar, tfcbf_re
     arg[2] = mask;
     res[0] = H;
     res[1] = dH_dx;
-    res[2] = dH_dxbar;
-    res[3] = dH_dt;
-    if (paper_example_r3_barrier(arg, res, iw, w, 0) != 0) {
+    res[2] = dt_L;
+    res[3] = dt_L + 1;
+    if (paper_example_r3_curv(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
     arg[0] = xbar + 6;
@@ -343,34 +299,15 @@ static TFCBF_NOINLINE int paper_example_r3_eval(const tfcbf_real *xbar, tfcbf_re
     return TFCBF_OK;
 }
 
-/* The curvature bound L(xbar, t) of the sampled row, likewise in a frame of its own (the
- * mask of Step C recomputed: the same values as in _eval). */
-static TFCBF_NOINLINE int paper_example_r3_curvature(const tfcbf_real *xbar, tfcbf_real t,
-                                              tfcbf_real *L)
-{
-    tfcbf_real mask[3];
-    tfcbf_real w[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_W, 1)))];
-    int iw[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_IW, 1)))];
-    const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_ARG, 1)))];
-    tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_RES, 1)))];
-    (void)tfcbf_mask(3, paper_example_r3_deactivation, t, mask);
-    arg[0] = xbar;
-    arg[1] = &t;
-    arg[2] = mask;
-    res[0] = L;
-    return paper_example_r3_curv(arg, res, iw, w, 0) != 0 ? TFCBF_ERR_EVAL : TFCBF_OK;
-}
-
 int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
     tfcbf_real dH_dx[3];
-    tfcbf_real dH_dt;
+    tfcbf_real dt_L[2] = {TFCBF_R(0.0), TFCBF_R(0.0)}; /* dH/dt, then the curvature L */
     tfcbf_real f[3];
     tfcbf_real g[9];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     tfcbf_real c;
-    tfcbf_real L;
     tfcbf_real vv;
     tfcbf_real wsum;
     int i;
@@ -380,7 +317,7 @@ int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
     }
-    i = paper_example_r3_eval(xbar, t, H, dH_dx, &dH_dt, f, g);
+    i = paper_example_r3_eval(xbar, t, H, dH_dx, dt_L, f, g);
     if (i == TFCBF_INACTIVE) {
         /* task discharged: the input closest to 0 in the box */
         for (i = 0; i < 3; ++i) {
@@ -394,18 +331,15 @@ int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (i != TFCBF_OK) {
         return i;
     }
-    i = tfcbf_step_row(&paper_example_r3_config, *H, dH_dx, dH_dt, f, g, work, &c);
+    i = tfcbf_step_row(&paper_example_r3_config, *H, dH_dx, dt_L[0], f, g, work, &c);
     if (i != TFCBF_OK) {
         return i;
     }
     if (paper_example_r3_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
-         * is positive, so a c <= 0 is never capped and needs no curvature */
+         * is positive, so a c <= 0 is never capped */
         wsum = tfcbf_step_directions(&paper_example_r3_config, work, g, &vv);
-        if (paper_example_r3_curvature(xbar, t, &L) != TFCBF_OK) {
-            return TFCBF_ERR_EVAL;
-        }
-        c = tfcbf_step_cap(c, wsum, vv, L, paper_example_r3_config.dt, paper_example_r3_config.theta);
+        c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_r3_config.dt, paper_example_r3_config.theta);
     }
     return tfcbf_step_solve(&paper_example_r3_config, work, c, work + 3, u, eps);
 }

@@ -74,7 +74,7 @@ const casadi_int* paper_example_04_r1_curv_sparsity_out(casadi_int i);
 int paper_example_04_r1_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_example_04_r1_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_example_04_r1_curv_SZ_ARG 3
-#define paper_example_04_r1_curv_SZ_RES 1
+#define paper_example_04_r1_curv_SZ_RES 4
 #define paper_example_04_r1_curv_SZ_IW 0
 #define paper_example_04_r1_curv_SZ_W 0
 int paper_example_04_r2_barrier(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -128,7 +128,7 @@ const casadi_int* paper_example_04_r2_curv_sparsity_out(casadi_int i);
 int paper_example_04_r2_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_example_04_r2_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_example_04_r2_curv_SZ_ARG 3
-#define paper_example_04_r2_curv_SZ_RES 1
+#define paper_example_04_r2_curv_SZ_RES 4
 #define paper_example_04_r2_curv_SZ_IW 0
 #define paper_example_04_r2_curv_SZ_W 0
 int paper_example_04_r3_barrier(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -182,7 +182,7 @@ const casadi_int* paper_example_04_r3_curv_sparsity_out(casadi_int i);
 int paper_example_04_r3_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int paper_example_04_r3_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define paper_example_04_r3_curv_SZ_ARG 3
-#define paper_example_04_r3_curv_SZ_RES 1
+#define paper_example_04_r3_curv_SZ_RES 4
 #define paper_example_04_r3_curv_SZ_IW 0
 #define paper_example_04_r3_curv_SZ_W 0
 void paper_example_04_fns_casadi_version(int* major, int* minor, int* patch);

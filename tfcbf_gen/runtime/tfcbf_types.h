@@ -50,8 +50,19 @@ typedef float tfcbf_real;
 #define TFCBF_TANH(x) tanhf(x)
 #define TFCBF_POW(x, y) powf((x), (y))
 #define TFCBF_FABS(x) fabsf(x)
-#define TFCBF_FMIN(x, y) fminf((x), (y))
-#define TFCBF_FMAX(x, y) fmaxf((x), (y))
+/* fminf/fmaxf inline, with newlib's semantics to the bit (x NaN yields y, else y NaN
+ * yields x; equal arguments, +0 and -0 included, yield y): newlib's are calls through
+ * __fpclassifyf, a few dozen instructions each on a Cortex-M4F. */
+#define TFCBF_FMIN(x, y) tfcbf_fminf((x), (y))
+#define TFCBF_FMAX(x, y) tfcbf_fmaxf((x), (y))
+static inline float tfcbf_fminf(float x, float y)
+{
+    return x != x ? y : (y != y ? x : (x < y ? x : y));
+}
+static inline float tfcbf_fmaxf(float x, float y)
+{
+    return x != x ? y : (y != y ? x : (x > y ? x : y));
+}
 #define TFCBF_FLOOR(x) floorf(x)
 #define TFCBF_CEIL(x) ceilf(x)
 #define TFCBF_FMOD(x, y) fmodf((x), (y))
