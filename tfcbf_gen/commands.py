@@ -99,8 +99,8 @@ def compare(spec_path, as_json: bool, qp: str) -> int:
     data = reports.compare_data(spec_path, qp)
     _print(reports.to_json(data) if as_json else reports.compare_text(data))
     if not data["passed"]:
-        raise CheckFailed(f"state deviation {data['max_abs_state_error']:.3e} exceeds "
-                          f"{data['tolerance']:g}")
+        raise CheckFailed(f"Python and C differ beyond {data['tolerance']:g} in "
+                          f"{', '.join(data['failed_columns'])}")
     return 0
 
 
