@@ -239,6 +239,9 @@ def barrier_tops(design: Design, ab: AgentBarrier) -> list[tuple[float, float, f
     """``(t, H_max(t), dH/dt at the maximiser)`` on a grid of [0, s_last] (midpoints, away
     from the switching instants); H_max(t) = max_xbar H over the domain box (concave)."""
     spec = design.spec
+    rep = getattr(design, "report", None)
+    if rep is not None and any(a.name == ab.agent.name for a in rep.agents):
+        return list(rep.agent(ab.agent.name).tops)  # computed by the design step
     lo, hi = domain_box(spec, ab.neighbours)
     xs = ca.SX.sym("x", ab.nbar)
     t_sym, mask_sym = ca.SX.sym("t"), ca.SX.sym("mask", ab.p)
@@ -277,19 +280,28 @@ def rho_condition(design: Design, ab: AgentBarrier, delta: float = 0.0,
 
 
 def nonempty(design: Design, ab: AgentBarrier) -> Check:
-    """theory.md §1.4 rule 5 (the paper's Assumption 1): in every mode the set reached as
-    gamma_j -> gamma_inf^j keeps a non-empty interior, i.e. some xbar has
+    """The paper's Assumption 1: ``int C_k(t) = {xbar : H(xbar, t) > 0}`` is non-empty for
+    all ``t``.  Two certificates per mode (theory.md §1.4 rule 5):
 
-        -(1/eta) ln sum_{j active} exp(-eta (h_j(xbar) - gamma_inf^j)) > 0,
+    * the limit ``gamma_j -> gamma_inf^j``: some xbar has
+      ``-(1/eta) ln sum_{j active} exp(-eta (h_j(xbar) - gamma_inf^j)) > 0`` (which
+      ``min_j (h_j - gamma_inf^j) > ln(p)/eta`` implies); since ``gamma_j <= gamma_inf^j`` it
+      covers every t of the mode;
+    * where that fails: ``max_xbar H(xbar, t) > 0`` at the end ``s^-`` of the mode.  Every
+      gamma_j is non-decreasing, so ``H(xbar, t)`` is non-increasing in t within a mode and
+      the value at ``s^-`` is the least over the mode: an exact check of the assumption
+      (needed for sequences, e.g. two eventually-terms active together whose discs are far
+      apart, which no single xbar meets at gamma_inf).
 
-    which min_j (h_j - gamma_inf^j) > ln(p)/eta implies.  The margin is the max of the
-    left-hand side over the domain box (a smooth concave maximisation)."""
+    The margin of a mode is the first certificate's value when it is positive, else the
+    second's; the check's margin is the least over the modes."""
     spec = design.spec
     lo, hi = domain_box(spec, ab.neighbours)
     xs = ca.SX.sym("x", ab.nbar)
     h = ab.h_function(xs)
     worst, where = math.inf, ""
-    for t in [0.0] + [sw + spec.dt / 2 for sw in ab.switching[:-1]]:
+    starts = [0.0] + [sw + spec.dt / 2 for sw in ab.switching[:-1]]
+    for t, end in zip(starts, ab.switching):
         act = [j for j, on in enumerate(ab.mask(t)) if on]
         b = ca.vertcat(*[h[j] - ab.terms[j].gamma_inf for j in act])
         m = ca.mmin(b)
@@ -298,8 +310,15 @@ def nonempty(design: Design, ab: AgentBarrier) -> Check:
         if not ok:
             return Check(False, math.nan, f"the solver failed for the mode starting at "
                                           f"t = {t:.4g}")
+        what = f"mode starting at t = {t:.4g}"
+        if value <= 0:
+            te = end - min(spec.dt / 2, 1e-6 * max(1.0, end))
+            H = ab.function(xs, te, ab.mask(t))[0]
+            exact, _, ok2 = maximise(H, xs, lo, hi, np.zeros(ab.nbar))
+            if ok2 and exact > 0:
+                value, what = exact, f"mode starting at t = {t:.4g}, max H at its end"
         if value < worst:
-            worst, where = value, f"mode starting at t = {t:.4g}"
+            worst, where = value, what
     return Check(worst > 0, worst, where)
 
 
@@ -318,7 +337,11 @@ def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
                          f"computed in double precision ({exc})") from None
     out = {"paper": {"branch": paper.branch, "eps_max": paper.eps_max, "T": paper.T},
            "exact": {"V_star": exact.V_star, "target": exact.target, "T": exact.T}}
-    out["guarantee"] = guarantee(ab, exact.T, exact.target)
+    # the comparison from the actual start V_k(0) = max(0, -H(xbar_0, 0)) (Lemma 1, eq. (int))
+    x0bar = np.concatenate([np.asarray(design.spec.agent(n).x0) for n in ab.neighbours])
+    V0 = max(0.0, -ab.evaluate(x0bar, 0.0)[0])
+    T0 = fixedtime.time_to_reach(t.alpha, t.beta, t.mu, delta, V0, exact.target)
+    out["guarantee"] = guarantee(ab, exact.T, exact.target, min(T0, exact.T))
     if paper.branch == "delta>2sqrt(ab)":
         corr = fixedtime.corrected_first_branch(t.alpha, t.beta, t.mu, delta, an.k)
         out["paper_corrected"] = {"T": corr.T, "eps_max": corr.D_bound, "k": an.k,
@@ -326,20 +349,24 @@ def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
     return out
 
 
-def guarantee(ab: AgentBarrier, T: float, level: float) -> dict:
+def guarantee(ab: AgentBarrier, T: float, level: float, T_x0: float | None = None) -> dict:
     """What the fixed-time result implies for the task (theory.md §1.5).
 
     After ``T`` the closed loop keeps ``H >= -level``; since ``b_j >= H`` that gives
     ``h_j(t*_j) >= gamma_j(t*_j) - level`` at each deadline reached after ``T``: a lower bound
-    on the predicate's robustness.  Satisfaction is guaranteed when every deadline comes
-    after ``T`` and every such bound is >= 0; otherwise only least violation is."""
+    on the predicate's robustness.  ``T`` is uniform in x0 (eq. (T)); ``T_x0`` is the
+    comparison time from the actual ``V_k(0)`` (0 when x0 starts inside the level set, which
+    is forward invariant), and it is the one the deadlines are compared with.
+    Satisfaction is guaranteed when every deadline comes after ``T_x0`` and every such
+    bound is >= 0; otherwise only least violation is."""
     margins = []
     late = []
+    T_x0 = T if T_x0 is None else T_x0
     for d in ab.terms:
-        if d.tstar < T:
+        if d.tstar < T_x0 or (T_x0 > 0 and d.tstar <= 0):
             late.append(d.term.text)
         margins.append(d.gamma(d.tstar) - level)
     worst = min(margins)
-    return {"first_deadline": min(d.tstar for d in ab.terms), "T": T,
+    return {"first_deadline": min(d.tstar for d in ab.terms), "T": T, "T_from_x0": T_x0,
             "deadlines_before_T": late, "worst_margin": worst,
             "satisfaction_guaranteed": not late and worst >= 0}

@@ -118,6 +118,8 @@ def check_report(spec: Spec | str | Path) -> str:
         lines.append("  switching instants: "
                      + ", ".join(format_number(s) for s in ab.switching))
         lines.append("")
+    from .design_report import check_lines
+    lines += check_lines(design)
     for w in design.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines).rstrip() + "\n"
@@ -125,6 +127,7 @@ def check_report(spec: Spec | str | Path) -> str:
 
 def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
     """Everything ``tfcbf-gen bounds`` reports, as a JSON-ready dict."""
+    from . import design_report
     design = build(spec)
     chosen = deltas(design, qp)
     traj_est = None
@@ -154,11 +157,17 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
                  "nonempty": {"passed": ne.passed, "margin": ne.margin, "at": ne.where},
                  "warnings": [w for w in ab.warnings]}
         entry.update(analysis.fixed_time_bounds(design, ab, d.value))
+        design_report.verdict(design, a.name, entry)
+        if design.report is not None:
+            entry["design"] = design_report.agent_json(design, a.name)
         out[a.name] = entry
-    return {"agents": out}
+    for name, changes in design_report.suggestions(design).items():
+        out[name]["design_would_change"] = changes
+    return {"agents": out, "team": design_report.team_json(design)}
 
 
 def bounds_report(spec, as_json: bool = False) -> str:
+    from . import design_report
     data = bounds_data(spec)
     if as_json:
         return to_json(data)
@@ -193,6 +202,8 @@ def bounds_report(spec, as_json: bool = False) -> str:
         lines.append(f"  non-empty interior: {'passed' if n['passed'] else 'FAILED'}, margin "
                      f"{n['margin']:.4g} ({n['at']})")
         lines += [f"  warning: {w}" for w in e["warnings"]]
+        lines += design_report.bounds_lines(e)
+    lines += design_report.team_lines(data)
     return "\n".join(lines)
 
 

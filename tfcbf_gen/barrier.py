@@ -53,7 +53,7 @@ from .expr import CasadiBackend, evaluate
 from .lowering import Term, lower, switching_instants
 from .optim import maximise
 from .printer import to_text
-from .spec import Agent, Spec
+from .spec import Agent, BarrierOptions, Spec
 from .spec_tasks import predicate_function
 from .syntax import AgentRef, BinOp, Call, Name, Num, Predicate, children
 
@@ -132,6 +132,7 @@ class AgentBarrier:
 class Design:
     spec: Spec
     agents: tuple[AgentBarrier, ...]
+    report: object = None  # design.DesignReport: the chosen values, their reasons, conflicts
 
     def agent(self, name: str) -> AgentBarrier:
         return next(b for b in self.agents if b.agent.name == name)
@@ -222,13 +223,20 @@ def domain_box(spec: Spec, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarr
     return np.concatenate(lo), np.concatenate(hi)
 
 
-def _gamma_parameters(term: Term, r: float, h0: float, p: int, agent: Agent, where: str):
+def r_des_of(opts: BarrierOptions, j: int) -> float:
+    """The desired robustness of term ``j`` (one number, or one per predicate)."""
+    return opts.r_des[j] if isinstance(opts.r_des, tuple) else opts.r_des
+
+
+def _gamma_parameters(term: Term, r: float, h0: float, p: int, agent: Agent, where: str,
+                      j: int = 0):
     """(gamma_0, gamma_inf, l) of one term: the rules of theory.md §1.4-§1.5."""
     opts, eta = agent.barrier, agent.tuning.eta
+    r_des = r_des_of(opts, j)
     gi = opts.gamma_inf_fraction * r
-    if gi <= opts.r_des:
+    if gi <= r_des:
         raise SpecError(where, f"gamma_inf = {gi:.6g} for '{to_text(term.predicate)}' is not "
-                               f"above the robustness target r_des = {opts.r_des:g} "
+                               f"above the robustness target r_des = {r_des:g} "
                                f"(sup h = {r:.6g}); raise gamma_inf_fraction or lower r_des")
     if term.tstar <= 0:
         return gi, gi, 0.0  # must hold from t = 0: constant gamma
@@ -240,14 +248,34 @@ def _gamma_parameters(term: Term, r: float, h0: float, p: int, agent: Agent, whe
         return gi, gi, 0.0
     if opts.gamma == "linear":
         return g0, gi, 0.0
-    if g0 < opts.r_des:
-        l_min = math.log((gi - g0) / (gi - opts.r_des)) / term.tstar
+    if g0 < r_des:
+        l_min = math.log((gi - g0) / (gi - r_des)) / term.tstar
         return g0, gi, opts.decay_factor * l_min
     return g0, gi, 1.0 / term.tstar
 
 
-def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | None = None
-                ) -> AgentBarrier:
+@dataclass(frozen=True)
+class PreparedAgent:
+    """Step A before the gamma parameters: the terms, their predicate functions h_j over
+    the stacked state xbar_k, the analysis box, h_j(xbar_0) and r_j = sup h_j."""
+
+    names: tuple[str, ...]
+    xs: ca.SX
+    offsets: tuple[int, ...]
+    own: slice
+    terms: tuple[Term, ...]
+    exprs: tuple
+    hs: tuple
+    h_function: ca.Function
+    lower: np.ndarray
+    upper: np.ndarray
+    x0bar: np.ndarray
+    h0: np.ndarray
+    r: tuple[float, ...]
+
+
+def prepare_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | None = None
+                  ) -> PreparedAgent:
     names = agent.neighbours
     xs, offsets, lookup = stacked_symbols(spec, names)
     own_off = offsets[names.index(agent.name)]
@@ -268,22 +296,39 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
                              else tstar_override.get(i), agent)
             for i, t in enumerate(terms))
     backend = CasadiBackend(agent.barrier.smoothing)
-    exprs = [predicate_expr(t.predicate, agent.barrier.predicate_form) for t in terms]
-    hs = [evaluate(e, backend, lookup) for e in exprs]
+    exprs = tuple(predicate_expr(t.predicate, agent.barrier.predicate_form) for t in terms)
+    hs = tuple(evaluate(e, backend, lookup) for e in exprs)
     h_fn = ca.Function("h", [xs], [ca.vertcat(*hs)])
     lo, hi = domain_box(spec, names)
     x0bar = np.concatenate([np.asarray(spec.agent(n).x0) for n in names])
     h0 = np.asarray(h_fn(x0bar), dtype=float).ravel()
+    r = tuple(_sup(h, xs, lo, hi, where, f"h = {to_text(e)}")[0] for e, h in zip(exprs, hs))
+    return PreparedAgent(names, xs, offsets, own, terms, exprs, hs, h_fn, lo, hi, x0bar, h0, r)
+
+
+def default_gammas(prep: PreparedAgent, agent: Agent) -> list[tuple[float, float, float]]:
+    """(gamma_0, gamma_inf, l) of every term by the fixed rules of theory.md §1.4-§1.5."""
+    where = f"agents[{agent.index}].task"
+    return [_gamma_parameters(term, r, float(h0), len(prep.terms), agent, where, j)
+            for j, (term, r, h0) in enumerate(zip(prep.terms, prep.r, prep.h0))]
+
+
+def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | None = None,
+                prep: PreparedAgent | None = None,
+                gammas: list[tuple[float, float, float]] | None = None) -> AgentBarrier:
+    """Steps A-C of one agent; ``gammas`` (from the design step) replaces the fixed rules."""
+    prep = prep or prepare_agent(spec, agent, tstar_override)
+    gammas = gammas or default_gammas(prep, agent)
+    terms, hs, xs, own = prep.terms, prep.hs, prep.xs, prep.own
     p = len(terms)
     designs, warnings = [], []
-    for j, (term, e, h) in enumerate(zip(terms, exprs, hs)):
-        r, _ = _sup(h, xs, lo, hi, where, f"h = {to_text(e)}")
-        g0, gi, l = _gamma_parameters(term, r, float(h0[j]), p, agent, where)
-        designs.append(TermDesign(term, to_text(e), r, g0, gi, l, agent.barrier.gamma))
-        if term.tstar <= 0 and h0[j] < gi:
+    for j, (term, e) in enumerate(zip(terms, prep.exprs)):
+        g0, gi, l = gammas[j]
+        designs.append(TermDesign(term, to_text(e), prep.r[j], g0, gi, l, agent.barrier.gamma))
+        if term.tstar <= 0 and prep.h0[j] < gi:
             warnings.append(f"{agent.name}: '{term.text}' must hold from t = 0 but x0 violates "
-                            f"its margin (h(x0) = {h0[j]:.4g} < gamma_inf = {gi:.4g}); only "
-                            "least violation is guaranteed for it (theory.md §1.5)")
+                            f"its margin (h(x0) = {prep.h0[j]:.4g} < gamma_inf = {gi:.4g}); "
+                            "only least violation is guaranteed for it (theory.md §1.5)")
         if term.role.startswith("U"):
             warnings.append(f"{agent.name}: the until of operator {term.operator + 1} is "
                             "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
@@ -298,8 +343,9 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
                      [ca.densify(v) for v in (H, grad[own], grad, ca.jacobian(H, t))],
                      ["xbar", "t", "mask"], ["H", "dH_dx", "dH_dxbar", "dH_dt"])
     switching = switching_instants(terms)
-    return AgentBarrier(agent, names, offsets, own, int(xs.numel()), eta, tuple(designs),
-                        switching, fn, h_fn, tuple(dict.fromkeys(warnings)))
+    return AgentBarrier(agent, prep.names, prep.offsets, own, int(xs.numel()), eta,
+                        tuple(designs), switching, fn, prep.h_function,
+                        tuple(dict.fromkeys(warnings)))
 
 
 def _with_tstar(term: Term, tstar: float | None, agent: Agent) -> Term:
@@ -358,6 +404,11 @@ def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
 
 
 def build(spec: Spec) -> Design:
-    """Step A-C for every agent of ``spec``."""
-    shared = _shared_eventually(spec)
-    return Design(spec, tuple(build_agent(spec, a, shared.get(a.name)) for a in spec.agents))
+    """Step A-C for every agent of ``spec``, with the free tuning chosen by the design step
+    (:mod:`tfcbf_gen.design`); a spec that gives every value builds by the fixed rules."""
+    from .design import design
+    return design(spec)
+
+
+def shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
+    return _shared_eventually(spec)

@@ -17,7 +17,7 @@ from pathlib import Path
 from .errors import SpecError
 from .models import Model
 from .spec_models import check_full_row_rank, read_model
-from .spec_tasks import check_tstar, read_task
+from .spec_tasks import check_tstar, operator_psis, read_task
 from .syntax import Task
 from .validate import (C_KEYWORDS, check_keys, choice, identifier, number, numbers,
                        positive, string, table)
@@ -41,6 +41,7 @@ class Tuning:
     delta: float | None = None  # None: "auto", estimated by [analysis].delta_method
     slack_weight: float = 1e6
     input_weight: tuple[float, ...] | float = 1.0
+    given: frozenset = frozenset()  # the keys the spec sets (the design step keeps them)
 
 
 @dataclass(frozen=True)
@@ -53,11 +54,12 @@ class BarrierOptions:
     gamma0_fraction: float = -1.0  # fixed_time: gamma_0 = fraction * r_j
     lindemann_margin: float = 0.1  # lindemann: gamma_0 = h(x0) - ln(p)/eta - margin
     decay_factor: float = 1.05  # exponential: l = factor * (smallest l meeting the deadline)
-    r_des: float = 0.0  # robustness target at t*: gamma_j(t*_j) >= r_des
+    r_des: float | tuple[float, ...] = 0.0  # robustness target at t*, or one per predicate
     eventually_time: str | float = "mid"  # t* for F and U: "start" | "mid" | "end" | number
     deactivate_eventually: str = "end"  # "end" (the paper) | "tstar"
     predicate_form: str = "norm"  # "norm" | "squared"
     smoothing: float = 1e-9  # norm(e) is built as sqrt(|e|^2 + smoothing)
+    given: frozenset = frozenset()  # the keys the spec sets (the design step keeps them)
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,14 @@ class Analysis:
     target_factor: float = 1.1  # exact T is computed for the level target_factor * V*
     rho_grid: int = 61  # time points of the numerical rho-condition check
     delta_gradient: str = "full"  # "full" dH/dxbar (the paper) | "neighbours" block only
+
+
+@dataclass(frozen=True)
+class DesignTargets:
+    """``[design]``: targets of the design step (:mod:`tfcbf_gen.design`); None = default."""
+
+    fixed_time: float | None = None  # T_k must not exceed it (default: earliest deadline)
+    residual: float | None = None  # eps_k = target_factor V*_k must not exceed it
 
 
 @dataclass(frozen=True)
@@ -113,6 +123,7 @@ class Spec:
     analysis: Analysis
     source: str  # the file's text, for hashing and messages
     path: str
+    design: DesignTargets = DesignTargets()
 
     def agent(self, name: str) -> Agent:
         for a in self.agents:
@@ -135,12 +146,15 @@ class Spec:
 
 # -------------------------------------------------------------------------------- loading
 
-_TUNING_KEYS = {f.name for f in fields(Tuning)}
-_BARRIER_KEYS = {f.name for f in fields(BarrierOptions)}
+_TUNING_KEYS = {f.name for f in fields(Tuning)} - {"given"}
+_BARRIER_KEYS = {f.name for f in fields(BarrierOptions)} - {"given"}
+# values the design step chooses when a spec leaves them out or writes "auto"
+AUTO_TUNING = ("alpha", "beta", "mu", "eta", "delta")
+AUTO_BARRIER = ("gamma_inf_fraction", "gamma0_fraction", "decay_factor", "r_des")
 _AGENT_KEYS = {"name", "model", "params", "x0", "u_min", "u_max", "task", "states", "inputs",
                "outputs", "f", "g"}
 _TOP_KEYS = {"name", "description", "time", "defaults", "barrier", "analysis", "constants",
-             "agents", "coupling"}
+             "agents", "coupling", "design"}
 
 
 def load_spec(path: str | Path) -> Spec:
@@ -184,6 +198,7 @@ def parse_spec(text: str, path: str = "<string>") -> Spec:
     barrier = _barrier(barrier_raw, "barrier", BarrierOptions())
     analysis = _analysis(table(raw.get("analysis", {}), "analysis"))
     coupling = _coupling(table(raw.get("coupling", {}), "coupling"))
+    targets = _design(table(raw.get("design", {}), "design"))
     agents_raw = raw.get("agents")
     if not isinstance(agents_raw, list) or not agents_raw:
         raise SpecError("agents", "missing: declare at least one [[agents]] table")
@@ -200,7 +215,17 @@ def parse_spec(text: str, path: str = "<string>") -> Spec:
                                                f"agent '{a.name}' has a position p of size "
                                                f"{len(a.model.output_indices('p'))}")
     return Spec(name, description, horizon, dt, integrator, constants, agents, coupling,
-                analysis, text, path)
+                analysis, text, path, targets)
+
+
+def _design(t: dict) -> DesignTargets:
+    check_keys(t, "design", {"fixed_time", "residual"})
+    values = {}
+    for key in ("fixed_time", "residual"):
+        if key in t and not (isinstance(t[key], str) and choice(t[key], f"design.{key}",
+                                                                  ("auto",))):
+            values[key] = positive(t[key], f"design.{key}")
+    return DesignTargets(**values)
 
 
 def _time(t: dict) -> tuple[float, float, str]:
@@ -236,10 +261,17 @@ def _constants(c: dict) -> tuple:
 
 def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
     values = {f.name: getattr(base, f.name) for f in fields(Tuning)}
+    given = set(base.given)
     for key, v in t.items():
         if key not in _TUNING_KEYS:
             continue
         w = f"{where}.{key}"
+        if key in AUTO_TUNING and isinstance(v, str):
+            choice(v, w, ("auto",))
+            values[key] = getattr(Tuning(), key)  # the design step chooses it
+            given.discard(key)
+            continue
+        given.add(key)
         if key == "mu":
             x = number(v, w)
             if not 1 < x <= 100:
@@ -251,11 +283,7 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
         elif key == "c_tilde":
             values[key] = positive(v, w, strict=False)
         elif key == "delta":
-            if isinstance(v, str):
-                choice(v, w, ("auto",))
-                values[key] = None
-            else:
-                values[key] = positive(v, w, strict=False)
+            values[key] = positive(v, w, strict=False)
         elif key == "input_weight":
             if isinstance(v, list):
                 ws = numbers(v, w)
@@ -264,17 +292,25 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
                 values[key] = ws
             else:
                 values[key] = positive(v, w)
+    values["given"] = frozenset(given)
     return Tuning(**values)
 
 
 def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
     values = {f.name: getattr(base, f.name) for f in fields(BarrierOptions)}
+    given = set(base.given)
     choices = {"gamma": ("exponential", "linear"), "init": ("fixed_time", "lindemann"),
                "deactivate_eventually": ("end", "tstar"), "predicate_form": ("norm", "squared")}
     for key, v in t.items():
         if key not in _BARRIER_KEYS:
             continue
         w = f"{where}.{key}"
+        if key in AUTO_BARRIER and isinstance(v, str):
+            choice(v, w, ("auto",))
+            values[key] = getattr(BarrierOptions(), key)  # the design step chooses it
+            given.discard(key)
+            continue
+        given.add(key)
         if key in choices:
             values[key] = choice(v, w, choices[key])
         elif key == "eventually_time":
@@ -299,7 +335,12 @@ def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
         elif key in ("lindemann_margin", "smoothing"):
             values[key] = positive(v, w, strict=(key == "smoothing"))
         elif key == "r_des":
-            values[key] = positive(v, w, strict=False)
+            if isinstance(v, list):
+                values[key] = tuple(positive(x, f"{w}[{i}]", strict=False)
+                                    for i, x in enumerate(numbers(v, w)))
+            else:
+                values[key] = positive(v, w, strict=False)
+    values["given"] = frozenset(given)
     return BarrierOptions(**values)
 
 
@@ -391,6 +432,12 @@ def _agents(raw: list, constants, tuning: Tuning, barrier: BarrierOptions,
         task, text, deps = read_task(a, where, name, constants, outputs, horizon)
         if isinstance(b.eventually_time, float):
             check_tstar(task, b.eventually_time, f"{where}.eventually_time")
+        if isinstance(b.r_des, tuple):
+            count = sum(len(psi) for op in task.operators for psi in operator_psis(op))
+            if len(b.r_des) != count:
+                raise SpecError(f"{where}.r_des", f"expected one desired robustness per "
+                                                  f"predicate of the task ({count}), got "
+                                                  f"{len(b.r_des)}")
         neighbours = tuple(n for n in names if n in deps or n == name)
         check_full_row_rank(model, x0, where)
         agents.append(Agent(i, name, model, x0, u_min, u_max, task, text, t, b, neighbours))
