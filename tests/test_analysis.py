@@ -349,7 +349,9 @@ def test_nonempty_passes_for_the_paper_example():
 def test_nonempty_fails_for_conflicting_predicates():
     """Discs of radius 1 around (0, 0) and (5, 0) do not intersect: no xbar has both
     h_j > gamma_inf_j (= r_j / 2)."""
-    d = design("G[1,5](norm(a.p - [0, 0]) <= 1 & norm(a.p - [5, 0]) <= 1)")
+    fixed = dict(extra_defaults="eta = 5.0",
+                 extra_barrier="gamma_inf_fraction = 0.5\ngamma0_fraction = -1.0")
+    d = design("G[1,5](norm(a.p - [0, 0]) <= 1 & norm(a.p - [5, 0]) <= 1)", **fixed)
     c = nonempty(d, d.agent("a"))
     assert not c.passed and c.margin < 0, c
     # the best point is the midpoint (2.5, 0) (symmetry and concavity): h_j = 1 - 2.5 = -1.5,
@@ -358,11 +360,11 @@ def test_nonempty_fails_for_conflicting_predicates():
     assert nonempty(d, d.agent("b")).passed
     # overlapping discs, centres 0.4 apart: at the midpoint h_j = 0.8 > gamma_inf + ln(2)/eta
     # = 0.5 + 0.139, so the margin is about 0.3 - 0.139 > 0
-    d = design("G[1,5](norm(a.p - [0, 0]) <= 1 & norm(a.p - [0.4, 0]) <= 1)")
+    d = design("G[1,5](norm(a.p - [0, 0]) <= 1 & norm(a.p - [0.4, 0]) <= 1)", **fixed)
     c = nonempty(d, d.agent("a"))
     assert c.passed and c.margin == pytest.approx(0.3 - math.log(2) / 5, abs=1e-4)
     # centres 1 apart: the midpoint has h_j = 0.5 = gamma_inf, the margin is -ln(2)/eta
-    d = design("G[1,5](norm(a.p - [0, 0]) <= 1 & norm(a.p - [1, 0]) <= 1)")
+    d = design("G[1,5](norm(a.p - [0, 0]) <= 1 & norm(a.p - [1, 0]) <= 1)", **fixed)
     c = nonempty(d, d.agent("a"))
     assert not c.passed and c.margin == pytest.approx(-math.log(2) / 5, abs=1e-4)
 

@@ -42,8 +42,10 @@ RTOL = 1e-6
 
 
 def small_text(gamma="exponential", form="squared", init="fixed_time", eta=5.0,
-               xa=(0.5, -1.0), xb=(-2.0, 1.5), r_des=0.0, horizon=10.0):
-    """Two single integrators; agent a has a conjunction inside one G, an F and an until."""
+               xa=(0.5, -1.0), xb=(-2.0, 1.5), r_des=0.0, horizon=10.0, fixed=True):
+    """Two single integrators; agent a has a conjunction inside one G, an F and an until.
+    ``fixed``: gamma_inf by the fixed rule (fraction 0.5 of sup h), else by the design step."""
+    frac = "gamma_inf_fraction = 0.5" if fixed else ""
     return f"""
 name = "small"
 [time]
@@ -56,6 +58,7 @@ gamma = "{gamma}"
 predicate_form = "{form}"
 init = "{init}"
 r_des = {r_des}
+{frac}
 [[agents]]
 name = "a"
 model = "single_integrator"
@@ -185,6 +188,7 @@ def designs():
     for gamma in ("exponential", "linear"):
         for form in ("squared", "norm"):
             out.append((f"small-{gamma}-{form}", small(gamma=gamma, form=form), 10.0))
+    out.append(("small-designed", small(form="norm", fixed=False), 10.0))
     return out
 
 

@@ -58,6 +58,7 @@ import numpy as np
 from . import fixedtime
 from .barrier import (AgentBarrier, Design, PreparedAgent, _gamma_parameters, build_agent,
                       default_gammas, prepare_agent, r_des_of, shared_eventually)
+from .errors import TfcbfError
 from .models import dynamics_function
 from .spec import Agent, Spec
 from .team import Conflict, conflicts, epigraph, required, smooth_predicates
@@ -232,7 +233,8 @@ def _rho_gain(tops, delta: float, mu: float) -> tuple[float, str]:
 
 
 def _gains(agent: Agent, ad_tops, delta: float, eps: float, T_target: float, factor: float,
-           choices: list[Choice], shortfalls: list[str]) -> tuple[float, float, float]:
+           dt: float, choices: list[Choice], shortfalls: list[str]
+           ) -> tuple[float, float, float]:
     """Rule 7: (alpha, beta, mu)."""
     t, given = agent.tuning, agent.tuning.given
     mu = t.mu if "mu" in given else DEFAULT_MU
@@ -255,6 +257,12 @@ def _gains(agent: Agent, ad_tops, delta: float, eps: float, T_target: float, fac
              (RHO_MARGIN * s_rho if math.isfinite(s_rho) else 0.0,
               f"rho condition with delta at the top ({at}), 25 % margin")]
     s, why = max(cands, key=lambda c: c[0])
+    cap = 1.0 / (2.0 * dt)
+    if s > cap:
+        shortfalls.append(f"alpha = beta = {s:.4g} ({why}) exceeds 1/(2 dt) = {cap:.4g}, the "
+                          "most a sampled loop of this period follows (dt rho'(1) = 2 s dt "
+                          "<= 1); capped there")
+        s, why = cap, f"capped at 1/(2 dt) (wanted: {why})"
     for k in ("alpha", "beta"):
         if k in given:
             choices.append(Choice(k, getattr(t, k), "given", "from the spec"))
@@ -264,14 +272,19 @@ def _gains(agent: Agent, ad_tops, delta: float, eps: float, T_target: float, fac
 
 
 def _delta_design(spec: Spec, agent: Agent, ab: AgentBarrier) -> tuple[float, str]:
-    from .analysis import delta_analytic, delta_sampled
+    from .analysis import delta_analytic, delta_sampled, round_up
     if agent.tuning.delta is not None:
         return agent.tuning.delta, "given"
     probe = Design(spec, (ab,))
     est = delta_analytic(probe, ab)
     if est.value is not None:
         return est.value, "analytic"
-    return delta_sampled(probe, ab).value, "sampled"
+    if spec.analysis.delta_method != "trajectory":
+        return delta_sampled(probe, ab).value, "sampled"
+    # the trajectory iteration of rule 8 starts from the gradient at the initial state
+    x0bar = np.concatenate([np.asarray(spec.agent(n).x0) for n in ab.neighbours])
+    g = np.linalg.norm(ab.evaluate(x0bar, 0.0)[2])
+    return round_up(agent.tuning.c_tilde * float(g)), "trajectory start (at x0)"
 
 
 def design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
@@ -341,7 +354,7 @@ def _design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
         alpha, beta, mu = t.alpha, t.beta, t.mu
     else:
         alpha, beta, mu = _gains(agent, tops, delta, eps, T_target,
-                                 spec.analysis.target_factor, choices, shortfalls)
+                                 spec.analysis.target_factor, spec.dt, choices, shortfalls)
     choices.append(Choice("delta_design", delta, "designed" if how != "given" else "given",
                           f"{how} bound C~ sup |dH/dxbar| the gains are designed for"))
     agent = replace(agent, tuning=replace(agent.tuning, alpha=alpha, beta=beta, mu=mu))
@@ -363,9 +376,15 @@ def design(spec: Spec) -> Design:
     result = _assemble(spec, pairs, team)
     iterate = [a.name for a, (_, r) in zip(spec.agents, pairs)
                if a.tuning.delta is None and spec.analysis.delta_method == "trajectory"
-               and any(c.name == "delta_design" and "sampled" in c.reason for c in r.choices)]
+               and any(c.name == "delta_design" and "trajectory" in c.reason
+                       for c in r.choices)]
     for _ in range(DELTA_ITERATIONS if iterate else 0):
-        est, _, _ = delta_trajectory(result)
+        try:
+            est, _, _ = delta_trajectory(result)
+        except (TfcbfError, ArithmeticError) as exc:  # a loop that leaves double precision
+            note = f"the trajectory delta of the designed loop could not be computed ({exc})"
+            return _assemble(spec, [(ab, replace(r, shortfalls=r.shortfalls + (note,)))
+                                    if r.name in iterate else (ab, r) for ab, r in pairs], team)
         raise_ = {n: est[n].value for n in iterate
                   if est[n].value > result.report.agent(n).delta_design}
         if not raise_:
