@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from scipy.special import logsumexp
 
+from tfcbf_gen import api
 from tfcbf_gen.barrier import build
 from tfcbf_gen.spec import load_spec, parse_spec
 
@@ -188,7 +189,8 @@ def designs():
     for gamma in ("exponential", "linear"):
         for form in ("squared", "norm"):
             out.append((f"small-{gamma}-{form}", small(gamma=gamma, form=form), 10.0))
-    out.append(("small-designed", small(form="norm", fixed=False), 10.0))
+    out.append(("small-designed", api.build(parse_spec(small_text(form="norm", fixed=False))),
+                10.0))
     return out
 
 

@@ -199,10 +199,14 @@ def resolve_deltas(design: Design, qp: str = "tiny") -> dict[str, DeltaEstimate]
 
 
 def _cache_key(design: Design, qp: str) -> str:
-    """Spec text + the package's own source: any change of either recomputes."""
+    """Spec text + the design's values + the package's own source: any change recomputes."""
     import hashlib
     from pathlib import Path
     h = hashlib.sha256(design.spec.source.encode() + qp.encode())
+    for ab in design.agents:  # the design step's choices (barrier.build and api.build differ)
+        t = ab.agent.tuning
+        h.update(repr((t.alpha, t.beta, t.mu, t.eta, ab.agent.barrier.gamma,
+                       [(d.gamma_0, d.gamma_inf, d.decay) for d in ab.terms])).encode())
     for src in sorted(Path(__file__).parent.glob("*.py")):
         h.update(src.name.encode() + src.read_bytes())
     return h.hexdigest()[:32]

@@ -404,10 +404,11 @@ def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
 
 
 def build(spec: Spec) -> Design:
-    """Step A-C for every agent of ``spec``, with the free tuning chosen by the design step
-    (:mod:`tfcbf_gen.design`); a spec that gives every value builds by the fixed rules."""
-    from .design import design
-    return design(spec)
+    """Steps A-C for every agent of ``spec`` by the fixed rules above, without the design
+    step.  ``tfcbf_gen.build`` (:func:`tfcbf_gen.api.build`) runs the design step
+    (:mod:`tfcbf_gen.design`) instead; for a spec that gives every value the two agree."""
+    shared = _shared_eventually(spec)
+    return Design(spec, tuple(build_agent(spec, a, shared.get(a.name)) for a in spec.agents))
 
 
 def shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
