@@ -67,6 +67,8 @@ DEFAULT_MU = 4.0
 RHO_MARGIN = 1.25  # alpha = beta >= 1.25 s_rho: the rho-with-delta margin is 25 % of rho
 DELTA_ITERATIONS = 4
 LEVEL_SHARE = 0.8  # gains for the level 0.8 eps: a guaranteed margin of 0.2 eps beyond r_des
+T_SHARE = 0.95  # and for 0.95 T: the T reported for the controller's own (smaller) delta,
+#                 to its own level 1.1 V*, is not monotone in delta
 
 
 @dataclass(frozen=True)
@@ -250,7 +252,7 @@ def _gains(agent: Agent, ad_tops, delta: float, eps: float, T_target: float, fac
     level = LEVEL_SHARE * eps
     v = level / factor
     s_eps = delta / (v ** (1 + 1 / mu) + v ** (1 - 1 / mu)) if delta > 0 else 0.0
-    s_et = fixedtime.design_gains(mu, delta, level, T_target, factor)[0]
+    s_et = fixedtime.design_gains(mu, delta, level, T_SHARE * T_target, factor)[0]
     cands = [(s_eps, f"level target_factor V* <= {LEVEL_SHARE:g} residual = {level:.4g}"),
              (s_et if s_et > s_eps * (1 + 1e-9) else 0.0,
               f"uniform fixed time T <= {T_target:.4g} s"),
