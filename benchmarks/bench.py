@@ -378,10 +378,77 @@ def env(name: str, value: str):
 # ------------------------------------------------------------------------------ main
 
 
+def team_spec(agents: int = 100, conjuncts: int = 10) -> str:
+    """``agents`` single integrators in a chain, ``conjuncts`` predicates each (a reach disc,
+    a distance to the previous agent, workspace half-planes), default tuning: the spec the
+    design step's cost is measured on (section 6)."""
+    out = ['name = "bench_team"', "[time]", "horizon = 20.0", "dt = 0.01",
+           "[defaults]", "c_tilde = 0.1",
+           "[analysis]", "domain = { lower = [-10.0, -10.0], "
+                         f"upper = [{agents + 10.0}, 10.0] }}"]
+    for i in range(agents):
+        x = float(i)
+        preds = [f"F[5,10](norm(a{i}.p - [{x + 0.5}, 1.0]) <= 0.5)"]
+        if i:
+            preds.append(f"G[12,20](norm(a{i}.p - a{i - 1}.p) <= 1.6)")
+        limits = [f"a{i}.x[1] <= {5 + k}" for k in range(conjuncts - len(preds))]
+        preds.append(f"G[0,20]({' & '.join(limits)})")
+        out += ["[[agents]]", f'name = "a{i}"', 'model = "single_integrator"',
+                "params = { dim = 2 }", f"x0 = [{x}, 0.0]", "u_max = 1.0",
+                f'task = "{" & ".join(preds)}"']
+    return "\n".join(out) + "\n"
+
+
+def design_costs(runs: int, team: int = 100) -> dict[str, float]:
+    """Section 6: wall time of ``build`` with the design step (tfcbf_gen.build) against the
+    fixed rules alone (barrier.build, the baseline, same run), for the paper example as
+    written (every value given), the paper example with default tuning, and 100 agents x 10
+    conjuncts with default tuning (``team`` agents; the quick profile uses 10)."""
+    from tfcbf_gen import barrier
+    from tfcbf_gen.spec import load_spec, parse_spec
+    specs = {"paper": load_spec(SPEC),
+             "paper_default": load_spec(ROOT / "tests" / "specs" / "design_paper_default.toml"),
+             "team": parse_spec(team_spec(team))}
+    out: dict[str, float] = {}
+    for key, spec in specs.items():
+        n = 1 if key.startswith("team") else runs
+        for label, fn in (("fixed", barrier.build), ("design", api.build)):
+            secs = []
+            for _ in range(n):
+                t0 = time.perf_counter()
+                design = fn(spec)
+                secs.append(time.perf_counter() - t0)
+            out[f"build_{key}_{label}_s"] = median(secs)
+        if design.report is not None:
+            out[f"build_{key}_guaranteeable"] = float(sum(
+                not (a.impossible or a.shortfalls) for a in design.report.agents))
+            out[f"build_{key}_agents"] = float(len(design.agents))
+        out[f"ratio_build_{key}"] = out[f"build_{key}_design_s"] / out[f"build_{key}_fixed_s"]
+    return out
+
+
+def design_rows(M: dict) -> list[str]:
+    rows = ["", "6. build (Steps A-C) with the design step vs the fixed rules alone "
+                "(tfcbf_gen.build vs barrier.build, median wall time)"]
+    for key, what in (("paper", "paper example as written (every value given)"),
+                      ("paper_default", "paper example, default tuning"),
+                      ("team", f"{M.get('build_team_agents', 0):.0f} agents x 10 conjuncts, "
+                                "default tuning (1 run)")):
+        extra = ""
+        if f"build_{key}_agents" in M and key != "paper":
+            extra = (f"; design finds no obstacle for {M[f'build_{key}_guaranteeable']:.0f} "
+                     f"of {M[f'build_{key}_agents']:.0f} agents")
+        rows.append(f"  {what:<62} {M[f'build_{key}_design_s']:>10.2f} s  fixed rules "
+                    f"{M[f'build_{key}_fixed_s']:.2f} s ({M[f'ratio_build_{key}']:.0f} x){extra}")
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (< ~1 min)")
     ap.add_argument("--json", type=Path, help="also write the results as JSON")
+    ap.add_argument("--design-only", action="store_true",
+                    help="only section 6 (the cost of the design step in build)")
     ap.add_argument("--build", type=Path, default=HERE / "build",
                     help="directory for build products and inputs (default benchmarks/build)")
     args = ap.parse_args(argv)
@@ -397,6 +464,12 @@ def main(argv=None) -> int:
                   "cflags": " ".join(CFLAGS), "osqp_python_settings": OSQP_PYTHON,
                   "osqp_embedded_settings": OSQP_EMBEDDED}
     errors: dict[str, str] = {}
+    if args.design_only:
+        M = design_costs(prof["py_runs"], 10 if args.quick else 100)
+        print("\n".join(design_rows(M)))
+        if args.json:
+            args.json.write_text(json.dumps({"metrics": M}, indent=2, sort_keys=True) + "\n")
+        return 0
     mach = machine()
     print(f"machine: {mach['cpu']}, {mach['logical_cores']} logical cores "
           f"({mach['usable_cores']} usable); {mach['platform']}")
@@ -544,6 +617,9 @@ def main(argv=None) -> int:
     else:
         errors["callgrind"] = "valgrind not found on PATH"
 
+    # --- 6. the design step
+    metrics.update(design_costs(prof["py_runs"], 10 if args.quick else 100))
+
     # --- ratios
     metrics["ratio_python_c_run"] = py["tiny"] / metrics["c_run_s"]
     metrics["ratio_python_osqp_c_run"] = py["osqp"] / metrics["c_run_s"]
@@ -663,6 +739,8 @@ def report(names, M, A, info, errors, prof) -> None:
     row("solve_tiny Python / tiny QP C", f"{M['ratio_python_tiny_vs_tiny_c']:.0f} x")
     row("Python Controller.step / C step", f"{M['ratio_python_step_c_step']:.0f} x")
     row("Python whole run / C whole run", f"{M['ratio_python_c_run']:.0f} x")
+
+    rows.extend(design_rows(M))
 
     section("targets (not asserted)")
     ok = M["c_step_worst_ns"] < 1000.0

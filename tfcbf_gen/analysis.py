@@ -31,7 +31,7 @@ import numpy as np
 from . import fixedtime
 from .barrier import AgentBarrier, Design, domain_box, stacked_symbols
 from .controller import rho
-from .optim import maximise
+from .optim import Maximiser, maximise
 from .errors import SpecError, TfcbfError
 from .expr import CasadiBackend, evaluate
 from .printer import to_text
@@ -253,9 +253,9 @@ def barrier_tops(design: Design, ab: AgentBarrier) -> list[tuple[float, float, f
     n = spec.analysis.rho_grid
     x = np.zeros(ab.nbar)
     tops = []
+    solve = Maximiser(H_sym, xs, ca.vertcat(t_sym, mask_sym))
     for t in (np.arange(n) + 0.5) * ab.switching[-1] / n:
-        _, x, ok = maximise(H_sym, xs, lo, hi, x, p=ca.vertcat(t_sym, mask_sym),
-                            pval=np.concatenate([[t], ab.mask(float(t))]))
+        _, x, ok = solve(lo, hi, x, np.concatenate([[t], ab.mask(float(t))]))
         Hmax, _, _, dHdt = ab.evaluate(x, float(t)) if ok else (math.nan,) * 4
         tops.append((float(t), Hmax, dHdt))
     return tops

@@ -38,3 +38,30 @@ def maximise(f: ca.SX, x: ca.SX, lbx, ubx, x0, g: ca.SX | None = None,
     value = -float(res["f"])
     return (value if math.isfinite(value) else math.nan,
             np.asarray(res["x"], dtype=float).ravel(), False)
+
+
+class Maximiser:
+    """:func:`maximise` for one parametrised problem solved many times: the IPOPT solvers
+    (exact Hessian, then L-BFGS on failure) are built once, not per solve."""
+
+    def __init__(self, f: ca.SX, x: ca.SX, p: ca.SX):
+        self._nlp = {"x": x, "f": -f, "p": p}
+        self._solvers: dict[str, ca.Function] = {}
+
+    def _solver(self, hessian: str) -> ca.Function:
+        if hessian not in self._solvers:
+            self._solvers[hessian] = ca.nlpsol(
+                "maximise", "ipopt", self._nlp,
+                dict(_BASE, **{"ipopt.hessian_approximation": hessian}))
+        return self._solvers[hessian]
+
+    def __call__(self, lbx, ubx, x0, pval):
+        res = None
+        for hessian in ("exact", "limited-memory"):
+            solver = self._solver(hessian)
+            res = solver(x0=x0, lbx=lbx, ubx=ubx, p=pval)
+            if solver.stats()["success"]:
+                return -float(res["f"]), np.asarray(res["x"], dtype=float).ravel(), True
+        value = -float(res["f"])
+        return (value if math.isfinite(value) else math.nan,
+                np.asarray(res["x"], dtype=float).ravel(), False)
