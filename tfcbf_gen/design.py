@@ -5,46 +5,50 @@ A value the spec gives is kept (and checked by ``bounds``); a value left out or 
 ``"auto"`` is designed here.  The rules, per agent ``k`` with terms ``j = 1..p``
 (equation labels of the paper; ``h_j`` concave, ``b_j = h_j - gamma_j(t)``):
 
-1. **Room.**  For every mode (the active terms between switching instants) the concave
-   program ``R = max_x min_j (h_j(x) - r_des_j)`` gives the joint room of the predicates
-   and its maximiser ``x_o``; ``M = min over modes of R``, ``hhat_j = h_j(x_o)``.  ``M <= 0``:
-   the predicates cannot hold together with the desired robustness; no tuning helps.
-2. **Residual** ``eps`` (``[design].residual``, default ``M/4``).  After ``T_k`` the loop
-   keeps ``H >= -eps`` (Proposition 2, eq. (D3), with the exact level), and since
-   ``b_j >= H`` (eq. (barrier)) every deadline met after ``T_k`` has
-   ``h_j(t*_j) >= gamma_j(t*_j) - eps``.  Target of every term: ``c_j = eps + r_des_j``.
+1. **Room** (:func:`tfcbf_gen.team.joint_room`): at every deadline tau in {t*_j}, with the
+   terms that must hold there, ``R(tau) = max_x min_j (h_j(x) - r_des_j)``; ``M = min R``,
+   ``hhat_j`` = h_j at the maximisers.  ``M <= 0``: no tuning helps.
+2. **Residual** ``eps`` (``[design].residual``, default ``M/4``); target ``c_j = eps + r_des_j``.
+   After ``T_k`` the loop keeps ``H >= -level`` (Proposition 2, eq. (D3), with the exact
+   level ``1.1 V*``) and ``b_j >= H`` (eq. (barrier)), so every deadline met after ``T_k`` has
+   ``h_j(t*_j) >= gamma_j(t*_j) - level``.
 3. **eta** = ``8 ln(p) / M``: the smooth-min gap ``ln(p)/eta`` of eq. (barrier) is ``M/8``
    (``p = 1``: ``H = b_1`` and eta has no effect).
-4. **gamma_0** = ``h_j(xbar_0) - ln(p)/eta - M/16``, so that ``H(xbar_0, 0) >= M/16 > 0``:
-   the loop starts inside C(0), ``V_k(0) = 0`` and the time to the residual level is 0
+4. **gamma_0** = ``h_j(xbar_0) - ln(p)/eta - M/16``, so that ``H(xbar_0, 0) >= M/16 > 0``: the
+   loop starts inside C(0), ``V_k(0) = 0`` and the time to the residual level from x0 is 0
    (the uniform ``T_k`` of eq. (T) still bounds the recovery from any disturbance).
-5. **gamma_inf** = ``c_j + m_j``, ``m_j = min(hhat_j - c_j, c_j - gamma_0) / 2``-like: half
-   the room above the target (so the mode stays non-empty, the paper's Assumption 1), at
-   most the rise of gamma.  **No dependence on sup h over the domain**: an affine limit
-   satisfied with a wide margin at x0 gets the constant ``gamma = c_j`` and costs only
-   ``c_j``.  Terms due at ``t* = 0`` get the constant ``c_j``.
+5. **gamma_inf** = ``c_j + min(hhat_j - c_j, c_j - gamma_0) / 2``: half the room above the
+   target (every mode keeps an interior, the paper's Assumption 1), at most half the rise of
+   gamma.  **No dependence on sup h over the domain**: a predicate x0 meets with margin, or
+   one due at ``t* = 0``, gets the constant ``gamma = c_j`` and costs only ``c_j``.
 6. **decay** ``l_j = 1.05 (1/t*) ln((gamma_inf - gamma_0) / (gamma_inf - c_j))``: the smallest
-   decay with ``gamma_j(t*_j) >= c_j``, plus 5 %.
-7. **mu** = 4 (the paper's value), **alpha = beta = s**: the largest of
-   ``s_eps`` (``target_factor V*(s) <= eps``, Lemma 1 eq. (fx) with ``a3 = delta``),
-   ``s_T`` (uniform ``T(s) <= [design].fixed_time``, default the earliest positive deadline;
-   :func:`fixedtime.design_gains`) and ``1.25 s_rho``, where
+   decay with ``gamma_j(t*_j) >= c_j``, plus 5 %.  When that exponential gamma rises faster
+   than the input box follows (rule 9) or leaves no interior, the linear family (the least
+   peak rate, ``(gamma_inf - gamma_0)/t*``) is used for the agent.
+7. **mu** = 4 (the paper's value), **alpha = beta = s**: the largest of ``s_eps``
+   (``1.1 V*(s) <= 0.8 eps``, Lemma 1 eq. (fx) with ``a3 = delta``; 0.8 leaves a guaranteed
+   margin of ``0.2 eps``), ``s_T`` (exact uniform ``T(s) <= 0.95 fixed_time``, default the
+   earliest positive deadline; :func:`fixedtime.design_gains`) and ``1.25 s_rho``, where
    ``s_rho = max_t (delta - dH/dt) / (H_max^{1+1/mu} + H_max^{1-1/mu})`` is the gain at which
    the rho condition with delta (the remark after Theorem 1, eq. (rho)) holds with zero
-   margin at the top of the barrier (``H`` does not depend on alpha, beta, so the tops are
-   computed once).
+   margin at the top of the barrier (``H`` does not depend on alpha, beta: the tops are
+   computed once).  ``s <= 1/(2 dt)``: one period's change of rho at ``|H| = 1``,
+   ``dt rho'(1) = 2 s dt``, stays below 1; a capped gain is reported.
 8. **delta** (eq. (CLF); Proposition 2 needs ``delta >= C~ ||dH/dxbar||``): the gains are
    designed for ``delta_d``, the analytic bound ``C~ max_j sup ||dh_j/dxbar||`` where it
-   exists.  That is a bound on every trajectory's estimate (the softmax weights of
-   eq. (barrier) are a convex combination), and V*, T and the rho margin are monotone in
-   delta, so the trajectory fixed point the controller uses keeps every condition: the fixed
-   point of the design is reached at once.  Without an analytic bound the sampled estimate
-   starts an iteration: gains for delta_d, trajectory delta, gains again, until the
-   trajectory delta no longer exceeds delta_d.
+   exists.  It bounds every trajectory's estimate (the softmax weights of eq. (barrier) are
+   a convex combination), and V*, T and the rho margin are monotone in delta, so the
+   trajectory fixed point the controller uses keeps every condition: the fixed point of the
+   design is reached at once.  Without an analytic bound (``delta_method = "trajectory"``)
+   the design iterates: ``delta_d = C~ ||dH/dxbar(xbar_0, 0)||``, gains, trajectory delta,
+   gains again, until the trajectory delta no longer exceeds ``delta_d``.
+9. **Input box** (an estimate at x0): ``max_{u in box} dh_j/dx_k (f + g u)`` must exceed the
+   peak rise of ``gamma_j`` plus delta; below even the least rise ``(c_j - h_j(x0))/t*_j``
+   plus delta, the deadline is too close for the input bounds (impossible, by that much).
 
-Conditions no tuning can meet are reported with their amount (``impossible``): no joint
-room (1), a residual target above the room, a deadline the input box cannot meet.  Such
-an agent falls back to the fixed rules of :mod:`barrier` (least violation, as before).
+Conditions no tuning can meet are reported with their amount (``impossible``).  With no
+joint room (rule 1) the agent falls back to the fixed rules of :mod:`barrier` (least
+violation, as before); a deadline too close keeps the designed values.
 """
 
 from __future__ import annotations
@@ -61,7 +65,7 @@ from .barrier import (AgentBarrier, Design, PreparedAgent, _gamma_parameters, bu
 from .errors import TfcbfError
 from .models import dynamics_function
 from .spec import Agent, Spec
-from .team import Conflict, conflicts, epigraph, required, smooth_predicates
+from .team import Conflict, conflicts, joint_room
 
 DEFAULT_MU = 4.0
 RHO_MARGIN = 1.25  # alpha = beta >= 1.25 s_rho: the rho-with-delta margin is 25 % of rho
@@ -109,30 +113,6 @@ class DesignReport:
 
 
 # ---------------------------------------------------------------------------------- rules
-
-
-def room(spec: Spec, prep: PreparedAgent, r_des: list[float]):
-    """Rule 1: (M, hhat_j, where).  At every deadline tau in {t*_j} the terms that must hold
-    (always-terms with t*_j <= tau <= s_j, eventually-terms with t*_j = tau; see
-    :mod:`tfcbf_gen.team`) give ``R(tau) = max_x min_j (h_j(x) - r_des_j)``; ``M`` is the least
-    ``R`` and ``hhat_j`` the least ``h_j`` at the maximisers of the instants that need ``j``.
-    The programs use the predicates smoothed as in :mod:`tfcbf_gen.team`; the values are
-    the true ``h_j`` at the maximiser found (a feasible point, so ``R`` is not overstated)."""
-    xs, hs = smooth_predicates(spec, prep)
-    M, hhat, where = math.inf, [math.inf] * len(prep.terms), ""
-    for tau in sorted({t.tstar for t in prep.terms}):
-        act = [j for j, t in enumerate(prep.terms)
-               if required(t.kind, t.tstar, t.deactivation, tau)]
-        g = ca.vertcat(*[hs[j] - r_des[j] for j in act])
-        _, xo, _ = epigraph(g, xs, prep.lower, prep.upper,
-                            min(prep.r[j] - r_des[j] for j in act))
-        hv = np.asarray(prep.h_function(xo), dtype=float).ravel()
-        value = min(float(hv[j]) - r_des[j] for j in act)
-        for j in act:
-            hhat[j] = min(hhat[j], float(hv[j]))
-        if value < M:
-            M, where = value, f"at t = {tau:g}"
-    return M, hhat, where
 
 
 def _term_gammas(agent: Agent, prep: PreparedAgent, eps: float, eta: float, M: float,
@@ -315,7 +295,7 @@ def _design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
     r_des = [r_des_of(agent.barrier, j) for j in range(p)]
     choices: list[Choice] = []
     impossible: list[str] = []
-    M, hhat, where = room(spec, prep, r_des)
+    M, hhat, where = joint_room(spec, prep, r_des)
     eps = spec.design.residual if spec.design.residual is not None else M / 4
     if M <= 0:
         impossible.append(f"no joint room: the predicates miss their desired robustness "

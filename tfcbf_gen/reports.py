@@ -55,8 +55,10 @@ def check_report(spec: Spec | str | Path) -> str:
         lines.append(f"  tuning: alpha {t.alpha:g}, beta {t.beta:g}, mu {t.mu:g}, eta {t.eta:g}, "
                      f"C~ {t.c_tilde:g}, delta {'auto' if t.delta is None else t.delta}, "
                      f"slack weight {t.slack_weight:g}")
-        init = (agent.barrier.init if {"init", "gamma0_fraction"} & agent.barrier.given
-                else "designed (from x0)")
+        rep = design.report
+        init = ("designed (from x0)" if rep is not None and any(
+            c.name.startswith("gamma_0[") and c.source == "designed"
+            for c in rep.agent(agent.name).choices) else agent.barrier.init)
         lines.append(f"  barrier terms ({agent.barrier.gamma} gamma, init "
                      f"{init}, predicate form {agent.barrier.predicate_form}):")
         for j, d in enumerate(ab.terms):

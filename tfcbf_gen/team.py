@@ -21,6 +21,7 @@ with *all* terms is feasible, every subset is, and one solve settles the group.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -144,3 +145,27 @@ def conflicts(spec: Spec, preps: dict[str, PreparedAgent]) -> tuple[Conflict, ..
             found.append(Conflict(tuple(dict.fromkeys(r[0] for r in active)),
                                   tuple(f"{r[0]}: {r[1]}" for r in active), float(tau), -z))
     return tuple(found)
+
+
+def joint_room(spec: Spec, prep: PreparedAgent, r_des: list[float]):
+    """Rule 1: (M, hhat_j, where).  At every deadline tau in {t*_j} the terms that must hold
+    (always-terms with t*_j <= tau <= s_j, eventually-terms with t*_j = tau; see
+    :func:`required`) give ``R(tau) = max_x min_j (h_j(x) - r_des_j)``; ``M`` is the least
+    ``R`` and ``hhat_j`` the least ``h_j`` at the maximisers of the instants that need ``j``.
+    The programs use the predicates smoothed with SMOOTHING; the values are
+    the true ``h_j`` at the maximiser found (a feasible point, so ``R`` is not overstated)."""
+    xs, hs = smooth_predicates(spec, prep)
+    M, hhat, where = math.inf, [math.inf] * len(prep.terms), ""
+    for tau in sorted({t.tstar for t in prep.terms}):
+        act = [j for j, t in enumerate(prep.terms)
+               if required(t.kind, t.tstar, t.deactivation, tau)]
+        g = ca.vertcat(*[hs[j] - r_des[j] for j in act])
+        _, xo, _ = epigraph(g, xs, prep.lower, prep.upper,
+                            min(prep.r[j] - r_des[j] for j in act))
+        hv = np.asarray(prep.h_function(xo), dtype=float).ravel()
+        value = min(float(hv[j]) - r_des[j] for j in act)
+        for j in act:
+            hhat[j] = min(hhat[j], float(hv[j]))
+        if value < M:
+            M, where = value, f"at t = {tau:g}"
+    return M, hhat, where
