@@ -78,7 +78,7 @@ T_SHARE = 0.95  # and for 0.95 T: the T reported for the controller's own (small
 @dataclass(frozen=True)
 class Choice:
     name: str  # "alpha", "gamma_inf[2]", ...
-    value: float
+    value: float | str
     source: str  # "given" (the spec), "designed", "rule" (the fixed rules of barrier.py)
     reason: str
 
@@ -280,7 +280,7 @@ def design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
         ab2, ad2 = _design_agent(spec, lin, prep, delta_floor)
         if len(ad2.shortfalls) < len(ad.shortfalls):
             why = "; ".join(ad.shortfalls)
-            return ab2, replace(ad2, choices=(Choice("gamma family", 1.0, "designed",
+            return ab2, replace(ad2, choices=(Choice("gamma family", "linear", "designed",
                                                      f"linear (least peak rate): the "
                                                      f"exponential one misses: {why}"),)
                                 + ad2.choices)

@@ -20,7 +20,8 @@ def check_lines(design: Design) -> list[str]:
     for ad in rep.agents:
         lines.append(f"  agent {ad.name}:")
         for c in ad.choices:
-            lines.append(f"    {c.name:<16} {c.value:<12.6g} {c.source:<8} {c.reason}")
+            value = f"{c.value:<12.6g}" if isinstance(c.value, float) else f"{c.value:<12}"
+            lines.append(f"    {c.name:<16} {value} {c.source:<8} {c.reason}")
         lines += [f"    impossible: {w}" for w in ad.impossible]
         lines += [f"    shortfall: {w}" for w in ad.shortfalls]
     for c in rep.conflicts:
