@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import analysis, barrier, cli, codegen
+from tfcbf_gen import analysis, api, cli, codegen
 from tfcbf_gen.barrier import Design
 from tfcbf_gen.controller import Controller
 from tfcbf_gen.models import dynamics_function
@@ -100,7 +100,7 @@ def _fixed(values: dict[str, float]) -> dict[str, analysis.DeltaEstimate]:
 
 
 def _generate(spec_path: Path, deltas: dict[str, float], out_root: Path) -> Gen:
-    design = barrier.build(load_spec(spec_path))
+    design = api.build(load_spec(spec_path))  # what `generate` builds (with the design step)
     d = _fixed(deltas)
     files = codegen.generate_files(design, d)
     folder = out_root / design.spec.name
@@ -197,7 +197,7 @@ def test_runtime_is_copied_unchanged(gen):
 
 def test_generation_is_deterministic_in_process(gen):
     # a fresh Design (new CasADi objects) gives the same bytes
-    again = codegen.generate_files(barrier.build(load_spec(gen.spec.path)), gen.deltas)
+    again = codegen.generate_files(api.build(load_spec(gen.spec.path)), gen.deltas)
     assert list(again) == list(gen.files)
     for rel in gen.files:
         assert again[rel] == gen.files[rel], f"{rel} differs between two generations"
@@ -205,10 +205,10 @@ def test_generation_is_deterministic_in_process(gen):
 
 _GENERATE_SCRIPT = """
 import json, sys
-from tfcbf_gen import analysis, barrier, codegen
+from tfcbf_gen import analysis, api, codegen
 from tfcbf_gen.spec import load_spec
 spec_path, out, deltas = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
-design = barrier.build(load_spec(spec_path))
+design = api.build(load_spec(spec_path))
 d = {k: analysis.DeltaEstimate("fixed", v) for k, v in deltas.items()}
 codegen.write_folder(codegen.generate_files(design, d), out)
 """

@@ -271,7 +271,7 @@ def _delta_design(spec: Spec, agent: Agent, ab: AgentBarrier) -> tuple[float, st
 
 def design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
                  delta_floor: float = 0.0) -> tuple[AgentBarrier, AgentDesign]:
-    """Rules 1-8 for one agent (see the module docstring).  When the exponential gamma
+    """Rules 1-9 for one agent (see the module docstring).  When the exponential gamma
     rises faster than the input box allows and the spec does not fix the family, the
     linear family (the least peak rate, (c_j - gamma_0) / t*) is tried instead."""
     ab, ad = _design_agent(spec, agent, prep, delta_floor)
@@ -287,10 +287,23 @@ def design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
     return ab, ad
 
 
+def _eta(agent: Agent, p: int, M: float, fallback: bool, choices: list[Choice]) -> float:
+    """Rule 3."""
+    if "eta" in agent.tuning.given:
+        choices.append(Choice("eta", agent.tuning.eta, "given", "from the spec"))
+        return agent.tuning.eta
+    if fallback or p == 1:
+        choices.append(Choice("eta", agent.tuning.eta, "rule", "one term: H = b_1, eta has "
+                              "no effect" if p == 1 else "fallback: the previous default"))
+        return agent.tuning.eta
+    eta = min(max(8 * math.log(p) / M, 1.0), 100.0)
+    choices.append(Choice("eta", eta, "designed", f"smooth-min gap ln({p})/eta = M/8"))
+    return eta
+
+
 def _design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
                   delta_floor: float) -> tuple[AgentBarrier, AgentDesign]:
     from .analysis import barrier_tops
-    tb, bb = agent.tuning.given, agent.barrier.given
     p = len(prep.terms)
     r_des = [r_des_of(agent.barrier, j) for j in range(p)]
     choices: list[Choice] = []
@@ -306,16 +319,7 @@ def _design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
     choices.append(Choice("residual", eps, "given" if spec.design.residual else "designed",
                           "[design].residual" if spec.design.residual else
                           f"a quarter of the joint room M = {M:.4g} ({where})"))
-    if "eta" in tb:
-        eta = agent.tuning.eta
-        choices.append(Choice("eta", eta, "given", "from the spec"))
-    elif impossible or p == 1:
-        eta = agent.tuning.eta
-        choices.append(Choice("eta", eta, "rule", "one term: H = b_1, eta has no effect"
-                              if p == 1 else "fallback: the previous default"))
-    else:
-        eta = min(max(8 * math.log(p) / M, 1.0), 100.0)
-        choices.append(Choice("eta", eta, "designed", f"smooth-min gap ln({p})/eta = M/8"))
+    eta = _eta(agent, p, M, bool(impossible), choices)
     agent = replace(agent, tuning=replace(agent.tuning, eta=eta))
     if impossible:  # least violation: the fixed rules, as before the design step
         gammas = default_gammas(prep, agent)
@@ -374,6 +378,13 @@ def design(spec: Spec) -> Design:
         pairs = [design_agent(spec, a, preps[a.name], raise_.get(a.name, 0.0))
                  if a.name in raise_ else pair for a, pair in zip(spec.agents, pairs)]
         result = _assemble(spec, pairs, team)
+    else:
+        if iterate:  # the last redesign was not checked against its own trajectory
+            note = (f"the delta iteration did not settle in {DELTA_ITERATIONS} rounds; the "
+                    "gains may be designed for a delta below the trajectory's")
+            result = _assemble(spec, [(ab, replace(r, shortfalls=r.shortfalls + (note,)))
+                                      if r.name in iterate else (ab, r) for ab, r in pairs],
+                               team)
     return result
 
 
