@@ -37,7 +37,8 @@ so one CasADi function serves every mode; removing a term can only raise ``H``.
 
 The generated function of agent ``k`` is ``(xbar_k, t, mask) -> (H, dH/dx_k, dH/dxbar_k,
 dH/dt)``, where ``dH/dt`` is the partial derivative (``-sum_j w_j gamma_j'(t)``, ``w`` the
-softmax weights).
+softmax weights).  A second function ``(xbar_k, t, mask) -> |d^2H/dx_k^2|_F`` (the
+Frobenius norm of the own-state Hessian) serves the sampled-data row of the controller.
 """
 
 from __future__ import annotations
@@ -109,6 +110,11 @@ class AgentBarrier:
     function: ca.Function  # (xbar, t, mask) -> (H, dHdx_k, dHdxbar, dHdt)
     h_function: ca.Function  # xbar -> (h_1 .. h_p)
     warnings: tuple[str, ...]
+    # (xbar, t, mask) -> |d2H/dx_k2|_F, the local curvature of H in the own states, which
+    # the sampled-data row of :mod:`tfcbf_gen.controller` takes for the Lipschitz constant
+    # of dH/dx_k over one period
+    curvature: ca.Function | None = None
+    dt: float = math.nan  # the spec's controller period
 
     @property
     def p(self) -> int:
@@ -342,10 +348,14 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
     fn = ca.Function(f"{spec.name}_{agent.name}_barrier", [xs, t, mask],
                      [ca.densify(v) for v in (H, grad[own], grad, ca.jacobian(H, t))],
                      ["xbar", "t", "mask"], ["H", "dH_dx", "dH_dxbar", "dH_dt"])
+    hess = ca.jacobian(grad[own], xs)[:, own]
+    curv_fn = ca.Function(f"{spec.name}_{agent.name}_curv", [xs, t, mask],
+                          [ca.densify(ca.sqrt(ca.sumsqr(hess)))], ["xbar", "t", "mask"],
+                          ["L"])
     switching = switching_instants(terms)
     return AgentBarrier(agent, prep.names, prep.offsets, own, int(xs.numel()), eta,
                         tuple(designs), switching, fn, prep.h_function,
-                        tuple(dict.fromkeys(warnings)))
+                        tuple(dict.fromkeys(warnings)), curv_fn, spec.dt)
 
 
 def _with_tstar(term: Term, tstar: float | None, agent: Agent) -> Term:

@@ -75,11 +75,13 @@ def suggestions(design: Design) -> dict[str, list[dict]]:
     (the spec with every tuning value "auto"), value by value."""
     from .design import design as run
     spec = design.spec
-    if not any(a.tuning.given - {"c_tilde", "slack_weight", "input_weight"}
+    if not any(a.tuning.given - {"c_tilde", "slack_weight", "input_weight", "constraint",
+                                 "sampled_step"}
                or a.barrier.given - {"gamma", "eventually_time", "deactivate_eventually",
                                      "predicate_form"} for a in spec.agents):
         return {}
-    keep_t, keep_b = {"c_tilde", "slack_weight", "input_weight", "delta"}, {
+    keep_t, keep_b = {"c_tilde", "slack_weight", "input_weight", "delta", "constraint",
+                      "sampled_step"}, {
         "gamma", "eventually_time", "deactivate_eventually", "predicate_form", "smoothing"}
     free = replace(spec, agents=tuple(
         replace(a, tuning=replace(a.tuning, given=a.tuning.given & keep_t),
