@@ -55,6 +55,7 @@ def verdict(design: Design, name: str, entry: dict) -> None:
         if not entry[key]["passed"]:
             reasons.append(f"{what} fails (margin {entry[key]['margin']:.4g}, "
                            f"{entry[key]['at']})")
+    reasons += _sampled_reasons(design, name, entry)
     rep = design.report
     if rep is not None:
         ad = rep.agent(name)
@@ -63,6 +64,30 @@ def verdict(design: Design, name: str, entry: dict) -> None:
         reasons += [f"team conflict: {c.message}" for c in rep.conflicts_of(name)]
     g["reasons"] = reasons
     g["satisfaction_guaranteed"] = not reasons
+
+
+def _sampled_reasons(design: Design, name: str, entry: dict) -> list[str]:
+    """The same statement for the sampled loop at the spec's dt (``entry["sampled_loop"]``,
+    :mod:`tfcbf_gen.sampled`): its level replaces the continuous one in the margin
+    ``gamma_j(t*_j) - level``, and its time in the deadline test when x0 starts outside."""
+    s = entry.get("sampled_loop")
+    if not s:
+        return []
+    dt = design.spec.dt
+    if not s.get("guaranteed"):
+        return [f"the sampled loop at dt = {dt:g} s is not guaranteed (largest dt for which "
+                f"it is: {s.get('dt_max')})"]
+    terms = design.agent(name).terms
+    margin = min(d.gamma(d.tstar) for d in terms) - s["level"]
+    entry["guarantee"]["worst_margin_sampled"] = margin
+    out = []
+    if margin < 0:
+        out.append(f"at dt = {dt:g} s the sampled loop keeps H >= -{s['level']:.4g}, more "
+                   f"than gamma_j(t*_j) absorbs (margin {margin:.4g})")
+    if entry["guarantee"]["T_from_x0"] > 0 and any(d.tstar < s["T"] for d in terms):
+        out.append(f"at dt = {dt:g} s deadlines come before the sampled loop's T = "
+                   f"{s['T']:.4g} s")
+    return out
 
 
 def team_json(design: Design) -> dict:

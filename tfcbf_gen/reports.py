@@ -19,8 +19,11 @@ TOLERANCE = {"tiny": 1e-9, "osqp": 1e-5}
 
 
 def to_json(data) -> str:
-    """Standard JSON (sorted keys): NaN and infinities, which JSON cannot carry, become null."""
+    """Standard JSON (sorted keys): NaN and infinities, which JSON cannot carry, become null;
+    numpy scalars (a numpy bool or float from an analysis) become Python ones."""
     def clean(v):
+        if hasattr(v, "item") and type(v).__module__ == "numpy" and getattr(v, "ndim", 1) == 0:
+            v = v.item()
         if isinstance(v, float) and not math.isfinite(v):
             return None
         if isinstance(v, dict):
