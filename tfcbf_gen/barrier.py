@@ -1,6 +1,6 @@
 r"""Barrier synthesis: each agent's task becomes a TFCBF ``H^k(xbar_k, t)`` (Steps A, B, C).
 
-Step A (theory.md §1; Lindemann & Dimarogonas, Steps A-C).  Every term ``j`` of the lowered
+Step A (docs/method.md §1; Lindemann & Dimarogonas, Steps A-C).  Every term ``j`` of the lowered
 task (:mod:`tfcbf_gen.lowering`) gets the barrier
 
     b_j(xbar, t) = h_j(xbar) - gamma_j(t),
@@ -10,7 +10,7 @@ with ``h_j`` the (concave) predicate function and ``gamma_j`` increasing to ``ga
     exponential:  gamma(t) = (gamma_0 - gamma_inf) e^{-l t} + gamma_inf
     linear:       gamma(t) = gamma_inf + (gamma_0 - gamma_inf) max(0, 1 - t / t*)
 
-Parameters, theory.md §1.4-§1.5 (``r_j = sup_xbar h_j`` over the analysis domain):
+Parameters, docs/method.md §1.4-§1.5 (``r_j = sup_xbar h_j`` over the analysis domain):
 
     gamma_inf = gamma_inf_fraction * r_j                    (< r_j: C(t) stays non-empty)
     gamma_0   = gamma0_fraction * r_j                       (init = "fixed_time": no x0)
@@ -21,7 +21,7 @@ Parameters, theory.md §1.4-§1.5 (``r_j = sup_xbar h_j`` over the analysis doma
 A term whose deadline is ``t* = 0`` (``G[0,b]``, the left part of an until) gets the constant
 ``gamma = gamma_inf``: it can be met from x0 only if x0 already satisfies it.
 
-Step B (the paper's eq. (barrier); theory.md §3.1): the smooth minimum over the active terms,
+Step B (the paper's eq. (barrier); docs/method.md §3.1): the smooth minimum over the active terms,
 evaluated in the shifted, overflow-free form with the *active mask* ``mask_j in {0, 1}``:
 
     bt_j = b_j + (1 - mask_j) BIG,      m = min_j bt_j,
@@ -51,7 +51,7 @@ import numpy as np
 
 from .errors import SpecError
 from .expr import CasadiBackend, evaluate
-from .lowering import Term, lower, switching_instants
+from .lowering import Kind, Role, Term, lower, switching_instants
 from .optim import maximise
 from .printer import to_text
 from .spec import Agent, BarrierOptions, Spec
@@ -118,6 +118,9 @@ class AgentBarrier:
 
     @property
     def p(self) -> int:
+        """The number of terms, the paper's ``p_k``.  (The QP's slack weight is
+        ``Tuning.slack_weight``; it is called ``p`` only inside :mod:`tfcbf_gen.qp` and the C
+        solver, as in the QP's own formula.)"""
         return len(self.terms)
 
     def mask(self, t: float) -> np.ndarray:
@@ -187,7 +190,7 @@ def _has_agent(node) -> bool:
 
 
 def predicate_expr(pred: Predicate, form: str):
-    """The predicate function h as used by the barrier (theory.md §1.1)."""
+    """The predicate function h as used by the barrier (docs/method.md §1.1)."""
     if form == "squared":
         sq = _squared_form(pred)
         if sq is not None:
@@ -236,7 +239,7 @@ def r_des_of(opts: BarrierOptions, j: int) -> float:
 
 def _gamma_parameters(term: Term, r: float, h0: float, p: int, agent: Agent, where: str,
                       j: int = 0):
-    """(gamma_0, gamma_inf, l) of one term: the rules of theory.md §1.4-§1.5."""
+    """(gamma_0, gamma_inf, l) of one term: the rules of docs/method.md §1.4-§1.5."""
     opts, eta = agent.barrier, agent.tuning.eta
     r_des = r_des_of(opts, j)
     gi = opts.gamma_inf_fraction * r
@@ -289,16 +292,16 @@ def prepare_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | N
     where = f"agents[{agent.index}].task"
     terms = lower(agent)
     if tstar_override:
-        # the parts of an until share one t* (theory.md §2): moving one F[t*,t*] psi2 term
+        # the parts of an until share one t* (docs/method.md §2): moving one F[t*,t*] psi2 term
         # moves every psi2 term and the end of G[0,t*] psi1 of that operator
         until: dict[int, float] = {}
         for i, t in enumerate(terms):
-            if t.role == "U:right" and tstar_override.get(i) is not None:
+            if t.role is Role.UNTIL_RIGHT and tstar_override.get(i) is not None:
                 until.setdefault(t.operator, tstar_override[i])
         terms = tuple(
             replace(t, deactivation=until[t.operator])
-            if t.role == "U:left" and t.operator in until
-            else _with_tstar(t, until.get(t.operator) if t.role == "U:right"
+            if t.role is Role.UNTIL_LEFT and t.operator in until
+            else _with_tstar(t, until.get(t.operator) if t.role is Role.UNTIL_RIGHT
                              else tstar_override.get(i), agent)
             for i, t in enumerate(terms))
     backend = CasadiBackend(agent.barrier.smoothing)
@@ -313,7 +316,7 @@ def prepare_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | N
 
 
 def default_gammas(prep: PreparedAgent, agent: Agent) -> list[tuple[float, float, float]]:
-    """(gamma_0, gamma_inf, l) of every term by the fixed rules of theory.md §1.4-§1.5."""
+    """(gamma_0, gamma_inf, l) of every term by the fixed rules of docs/method.md §1.4-§1.5."""
     where = f"agents[{agent.index}].task"
     return [_gamma_parameters(term, r, float(h0), len(prep.terms), agent, where, j)
             for j, (term, r, h0) in enumerate(zip(prep.terms, prep.r, prep.h0))]
@@ -334,8 +337,8 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
         if term.tstar <= 0 and prep.h0[j] < gi:
             warnings.append(f"{agent.name}: '{term.text}' must hold from t = 0 but x0 violates "
                             f"its margin (h(x0) = {prep.h0[j]:.4g} < gamma_inf = {gi:.4g}); "
-                            "only least violation is guaranteed for it (theory.md §1.5)")
-        if term.role.startswith("U"):
+                            "only least violation is guaranteed for it (docs/method.md §1.5)")
+        if term.role.is_until:
             warnings.append(f"{agent.name}: the until of operator {term.operator + 1} is "
                             "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
     t, mask = ca.SX.sym("t"), ca.SX.sym("mask", p)
@@ -362,8 +365,8 @@ def _with_tstar(term: Term, tstar: float | None, agent: Agent) -> Term:
     if tstar is None or tstar == term.tstar:
         return term
     off = term.deactivation
-    if term.kind == "eventually" and (agent.barrier.deactivate_eventually == "tstar"
-                                      or term.role == "U:right"):
+    if term.kind is Kind.EVENTUALLY and (agent.barrier.deactivate_eventually == "tstar"
+                                         or term.role is Role.UNTIL_RIGHT):
         off = tstar
     return Term(term.operator, term.role, term.predicate, term.kind, term.a, term.b, tstar, off)
 
@@ -380,7 +383,7 @@ def _common_tstar(a: float, b: float, *choices) -> float:
 
 
 def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
-    """Eventually terms that two agents share get one common t* (theory.md §7.2).
+    """Eventually terms that two agents share get one common t* (docs/method.md §7.2).
 
     Two terms are "the same" when their predicate functions agree on random states of the
     whole team (||p1 + g1 - p2|| and ||p2 - g1 - p1|| are).  The common t* is the
@@ -392,7 +395,7 @@ def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
     found: list[tuple[np.ndarray, Agent, int, Term]] = []
     for agent in spec.agents:
         for i, term in enumerate(lower(agent)):
-            if term.kind != "eventually":
+            if term.kind is not Kind.EVENTUALLY:
                 continue
             h = evaluate(predicate_function(term.predicate), CasadiBackend(), lookup)
             fn = ca.Function("h", [xs], [h])

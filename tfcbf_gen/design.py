@@ -118,7 +118,7 @@ class DesignReport:
 def _term_gammas(agent: Agent, prep: PreparedAgent, eps: float, eta: float, M: float,
                  hhat: list[float], choices: list[Choice]) -> list[tuple[float, float, float]]:
     """Rules 4-6 for every term; a term whose gamma_0 and gamma_inf the spec fixes keeps
-    the fixed rules of theory.md §1.4-§1.5 (:func:`barrier._gamma_parameters`)."""
+    the fixed rules of docs/method.md §1.4-§1.5 (:func:`barrier._gamma_parameters`)."""
     opts = agent.barrier
     given = opts.given
     p = len(prep.terms)

@@ -6,13 +6,13 @@ At ``t_i = i dt`` every agent ``k`` reads the states of ``V_k``, solves its QP a
     xdot_k = f_k(x_k) + g_k(x_k) u_k + c_k(x),
 
 is integrated over the period with one classical RK4 step (or one Euler step).  ``c_k`` is
-the plant-only coupling of ``[coupling]`` (theory.md §7.3), unknown to the controllers:
+the plant-only coupling of ``[coupling]`` (docs/method.md §7.3), unknown to the controllers:
 
     repulsion:  c_k(x) = sum_{j != k} gain (p_k - p_j) exp(-|p_k - p_j|^2 / sigma^2)
                 on the position components, 0 elsewhere.
 
 The C harness (``tfcbf_gen/harness/tfcbf_harness.c``) implements the same scheme with the same
-operation order; :mod:`tfcbf_gen.compare` checks that the two agree.
+operation order; :func:`tfcbf_gen.reports.compare_data` (``tfcbf-gen compare``) checks that the two agree.
 """
 
 from __future__ import annotations
@@ -22,41 +22,16 @@ import sys
 import time
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
+from . import columns as schema
 from .barrier import Design, xbar_map
 from .controller import Controller
 from .fastfn import Evaluator
-from .errors import TfcbfError
+from .models import plant_function  # noqa: F401 - also sim.plant_function, as before
+from .errors import Diverged
+from .qp import QPError
 from .spec import Spec
-
-
-def plant_function(spec: Spec) -> ca.Function:
-    """``(x, u) -> xdot`` of the whole team, coupling included (stacked in spec order)."""
-    xs = [ca.SX.sym(f"x_{a.name}", a.model.n) for a in spec.agents]
-    us = [ca.SX.sym(f"u_{a.name}", a.model.m) for a in spec.agents]
-    rates = []
-    for a, x, u in zip(spec.agents, xs, us):
-        f, g = a.model.dynamics(x)
-        rates.append(f + ca.mtimes(g, u))
-    if spec.coupling.model == "repulsion":
-        c = spec.coupling
-        pos = [ca.vertcat(*[x[i] for i in a.model.output_indices("p")])
-               for a, x in zip(spec.agents, xs)]
-        for k, a in enumerate(spec.agents):
-            push = ca.SX.zeros(pos[k].shape[0], 1)
-            for j in range(len(spec.agents)):
-                if j != k:
-                    d = pos[k] - pos[j]
-                    push += c.gain * d * ca.exp(-ca.sumsqr(d) / (c.sigma * c.sigma))
-            idx = a.model.output_indices("p")
-            extra = ca.SX.zeros(a.model.n, 1)
-            for r, i in enumerate(idx):
-                extra[i] = push[r]
-            rates[k] = rates[k] + extra
-    return ca.Function(f"{spec.name}_plant", [ca.vertcat(*xs), ca.vertcat(*us)],
-                       [ca.densify(ca.vertcat(*rates))], ["x", "u"], ["xdot"])
 
 
 @dataclass(frozen=True)
@@ -74,12 +49,7 @@ class Trajectory:
     seconds: float = 0.0  # wall time of the run
 
     def columns(self) -> list[str]:
-        cols = ["t"]
-        for a in self.spec.agents:
-            cols += [f"{a.name}.x{i}" for i in range(a.model.n)]
-            cols += [f"{a.name}.u{i}" for i in range(a.model.m)]
-            cols += [f"{a.name}.H", f"{a.name}.eps"]
-        return cols
+        return schema.spec_columns(self.spec)
 
     def matrix(self) -> np.ndarray:
         parts = [self.t[:, None]]
@@ -152,8 +122,12 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
         X[i] = x
         us = []
         for ctrl, pick, b in zip(ctrls, picks, design.agents):
-            r = ctrl.step(x[pick], t)
             name = b.agent.name
+            try:
+                r = ctrl.step(x[pick], t)
+            except QPError as exc:  # the loop reached states the controller cannot take
+                raise Diverged(f"the closed loop diverged: agent {name} at t = {t:g} s: "
+                               f"{exc}") from None
             U[name][i], H[name][i], E[name][i] = r.u, r.H, r.eps
             full = float(np.dot(r.dH_dxbar, r.dH_dxbar))
             own = r.dH_dxbar[b.own]
@@ -163,7 +137,7 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
         if i < nsteps:
             x = step(F, x, np.concatenate(us), spec.dt)
             if not np.all(np.isfinite(x)):
-                raise TfcbfError(f"the closed loop diverged: the state became non-finite at "
+                raise Diverged(f"the closed loop diverged: the state became non-finite at "
                                  f"t = {t + spec.dt:g} s")
         bar.update(i)
     bar.close()
