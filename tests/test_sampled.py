@@ -95,13 +95,13 @@ def _continuous(spec):
 @pytest.mark.parametrize("path,dt", list(_runs()))
 def test_sampled_loop_does_not_chatter_and_keeps_its_guarantee(path, dt):
     spec = dataclasses.replace(load_spec(path), dt=dt)
-    design = build(spec)
+    design = api.build(spec)  # as `simulate` builds it: with the design step
     delta = {k: v.value for k, v in api.deltas(design).items()}
     traj = sim.simulate(design, delta)
     for name, c in team_chatter(traj).items():
         assert c.fraction <= LIMIT_FRACTION and c.longest_run <= LIMIT_RUN, (
             f"{name}: {100 * c.fraction:.2f} % alternating, run {c.longest_run}")
-    before = robustness(spec, sim.simulate(build(_continuous(spec)), delta))
+    before = robustness(spec, sim.simulate(api.build(_continuous(spec)), delta))
     after = robustness(spec, traj)
     for name, r in before.items():
         if r.satisfied:
@@ -222,8 +222,11 @@ def test_check_and_bounds_warn_for_the_continuous_row(tmp_path, capsys, monkeypa
     monkeypatch.setenv("TFCBF_CACHE", str(tmp_path / "cache"))
     text = (ROOT / "tests" / "specs" / "parked.toml").read_text()
     path = tmp_path / "parked_ct.toml"
-    path.write_text(text.replace("[analysis]", '[defaults]\nconstraint = "continuous"\n\n'
-                                               "[analysis]", 1))
+    # the tuning the fixed rules give when the design step is not asked (every value
+    # written out): with it the paper's row alternates at the goals
+    fixed = ('[defaults]\nconstraint = "continuous"\nalpha = 1.0\nbeta = 1.0\nmu = 4.0\n'
+             'eta = 5.0\n\n[barrier]\ngamma_inf_fraction = 0.5\ngamma0_fraction = -1.0\n\n')
+    path.write_text(text.replace("[analysis]", fixed + "[analysis]", 1))
     assert cli.main(["check", str(path)]) == 0
     assert "constraint continuous" in capsys.readouterr().out
     data = reports.bounds_data(path)
