@@ -21,7 +21,6 @@ import pytest
 import cbuild
 from tfcbf_gen import api
 from tfcbf_gen.analysis import fixed_time_bounds
-from tfcbf_gen.barrier import build
 from tfcbf_gen.robustness import robustness
 from tfcbf_gen.sim import simulate
 from tfcbf_gen.spec import load_spec
@@ -92,7 +91,7 @@ def team(tmp_path_factory):
     path = d / f"{NAME}.toml"
     path.write_text(cbuild.small_team_spec(NAME, "a small team"))
     spec = load_spec(path)
-    design = build(spec)
+    design = api.build(spec)  # as the commands build it (with the design step)
     deltas = api.deltas(design)
     traj = simulate(design, {k: v.value for k, v in deltas.items()})
     return d, path, spec, design, deltas, traj
@@ -118,7 +117,13 @@ def test_bounds_text_and_json(team):
         b = fixed_time_bounds(design, ab, deltas[n].value)
         assert e["delta"] == deltas[n].value == 0.5 and e["delta_method"] == "fixed"
         assert e["exact"] == b["exact"] and e["paper"]["branch"] == b["paper"]["branch"]
-        assert e["guarantee"] == b["guarantee"]
+        # the fixed-time statement as computed here; the verdict also needs every condition
+        # it rests on (guarantee.reasons, added by the design step's report)
+        g = e["guarantee"]
+        assert {k: g[k] for k in b["guarantee"]} | {"satisfaction_guaranteed": None} == \
+            b["guarantee"] | {"satisfaction_guaranteed": None}
+        assert g["satisfaction_guaranteed"] == (b["guarantee"]["satisfaction_guaranteed"]
+                                                and not g["reasons"])
         assert f"agent {n}: delta = 0.5 (fixed; " in text
         assert f"exact: V* = {b['exact']['V_star']:.6g}, T to reach " \
                f"{b['exact']['target']:.6g} = {b['exact']['T']:.6g} s" in text

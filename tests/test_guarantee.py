@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
+from tfcbf_gen import fixedtime
 from tfcbf_gen.analysis import fixed_time_bounds, guarantee
 from tfcbf_gen.barrier import build
 from tfcbf_gen.spec import parse_spec
@@ -98,7 +100,14 @@ def test_a_deadline_before_T_removes_the_guarantee(ab):
 def test_bounds_report_the_verdict_of_their_own_T_and_level(ab):
     design, a = ab
     b = fixed_time_bounds(design, a, 0.5)
-    assert b["guarantee"] == guarantee(a, b["exact"]["T"], b["exact"]["target"])
+    # the deadlines are compared with the comparison time from the actual V(0) = -H(x0, 0)
+    t = a.agent.tuning
+    x0bar = np.concatenate([np.asarray(design.spec.agent(n).x0) for n in a.neighbours])
+    V0 = max(0.0, -a.evaluate(x0bar, 0.0)[0])
+    T0 = fixedtime.time_to_reach(t.alpha, t.beta, t.mu, 0.5, V0, b["exact"]["target"])
+    assert b["guarantee"] == guarantee(a, b["exact"]["T"], b["exact"]["target"],
+                                       min(T0, b["exact"]["T"]))
+    assert b["guarantee"]["T_from_x0"] <= b["guarantee"]["T"]
     # delta 0.5 with alpha = beta = 4: level 1.1 V* < 0.3 = r_des and T < 3 s -> guaranteed
     assert b["exact"]["target"] < 0.3 and b["exact"]["T"] < 3.0
     assert b["guarantee"]["satisfaction_guaranteed"] is True

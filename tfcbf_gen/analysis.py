@@ -364,13 +364,13 @@ def guarantee(ab: AgentBarrier, T: float, level: float, T_x0: float | None = Non
     Satisfaction is guaranteed when every deadline comes after ``T_x0`` and every such
     bound is >= 0; otherwise only least violation is."""
     margins = []
-    late = []
+    before_T = []  # deadlines the fixed-time bound (from x0) does not reach in time
     T_x0 = T if T_x0 is None else T_x0
     for d in ab.terms:
         if d.tstar < T_x0 or (T_x0 > 0 and d.tstar <= 0):
-            late.append(d.term.text)
+            before_T.append(d.term.text)
         margins.append(d.gamma(d.tstar) - level)
     worst = min(margins)
     return {"first_deadline": min(d.tstar for d in ab.terms), "T": T, "T_from_x0": T_x0,
-            "deadlines_before_T": late, "worst_margin": worst,
-            "satisfaction_guaranteed": not late and worst >= 0}
+            "deadlines_before_T": before_T, "worst_margin": worst,
+            "satisfaction_guaranteed": not before_T and worst >= 0}
