@@ -25,6 +25,7 @@ compares the disassembly).  A libm call that has no macro here is an error
 
 from __future__ import annotations
 
+import math
 import re
 
 from .errors import TfcbfError
@@ -149,3 +150,11 @@ def remaining_double(c_text: str) -> list[str]:
 
     _code(c_text, scan)
     return found
+
+
+def c_real(v: float) -> str:
+    """A C floating literal that reads back as exactly ``v`` (for use inside TFCBF_R)."""
+    if math.isinf(v):
+        return "TFCBF_INF" if v > 0 else "-TFCBF_INF"
+    text = repr(float(v))
+    return text if ("." in text or "e" in text or "n" in text) else text + ".0"

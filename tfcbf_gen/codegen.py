@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import difflib
 import json
-import math
 import os
 import re
 import shutil
@@ -29,7 +28,7 @@ import casadi as ca
 
 from . import __version__, buildflags, firmware
 from .barrier import AgentBarrier, Design, xbar_map
-from .cfloat import MATH_MACROS, float_clean
+from .cfloat import MATH_MACROS, c_real, float_clean
 from .errors import TfcbfError, output_error
 from .jsonio import to_json
 from .models import dynamics_function, plant_function
@@ -39,14 +38,6 @@ if TYPE_CHECKING:  # pragma: no cover - codegen reads .value and .method, nothin
 
 RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
                  "tfcbf_step.h", "tfcbf_step.c", "tfcbf_team.h")
-
-
-def c_real(v: float) -> str:
-    """A C floating literal that reads back as exactly ``v`` (for use inside TFCBF_R)."""
-    if math.isinf(v):
-        return "TFCBF_INF" if v > 0 else "-TFCBF_INF"
-    text = repr(float(v))
-    return text if ("." in text or "e" in text or "n" in text) else text + ".0"
 
 
 def _reals(values) -> str:

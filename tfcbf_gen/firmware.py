@@ -22,6 +22,7 @@ from string import Template
 import numpy as np
 
 from .barrier import Design, xbar_map
+from .cfloat import c_real
 from .controller import Controller
 from .fastfn import Evaluator
 from .sim import euler, plant_function, rk4
@@ -91,7 +92,6 @@ EXAMPLE_TINY = 1e-30
 
 
 def _c_real(v: float) -> str:
-    from .codegen import c_real
     lit = c_real(0.0 if abs(v) < EXAMPLE_TINY else v)
     return lit if "INF" in lit else f"TFCBF_R({lit})"
 
