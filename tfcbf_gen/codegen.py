@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import difflib
 import json
-import math
 import os
 import re
 import shutil
@@ -29,7 +28,7 @@ import casadi as ca
 
 from . import __version__, buildflags, firmware
 from .barrier import AgentBarrier, Design, xbar_map
-from .cfloat import MATH_MACROS, float_clean
+from .cfloat import MATH_MACROS, c_real, float_clean
 from .errors import TfcbfError, output_error
 from .jsonio import to_json
 from .models import dynamics_function, plant_function
@@ -43,14 +42,6 @@ RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
 # Copied only for a spec with [safety] (a spec without it generates what it always did).
 SAFETY_RUNTIME_FILES = ("tfcbf_qpn.h", "tfcbf_qpn.c", "tfcbf_qpn_core.h", "tfcbf_qpn_core.c",
                         "tfcbf_safety.h", "tfcbf_safety.c")
-
-
-def c_real(v: float) -> str:
-    """A C floating literal that reads back as exactly ``v`` (for use inside TFCBF_R)."""
-    if math.isinf(v):
-        return "TFCBF_INF" if v > 0 else "-TFCBF_INF"
-    text = repr(float(v))
-    return text if ("." in text or "e" in text or "n" in text) else text + ".0"
 
 
 def _reals(values) -> str:

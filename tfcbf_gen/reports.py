@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from . import analysis, api, c_harness
+from . import analysis, api, c_harness, design_report
 from . import columns as schema
 from .jsonio import to_json
 from .printer import format_number, to_text
@@ -53,8 +53,12 @@ def check_report(spec: Spec | str | Path) -> str:
                         if t.constraint == "sampled" else
                         " (the paper's (CLF) at the samples; warning: its sampled loop may "
                         "alternate near the top of the barrier, see bounds)"))
+        rep = design.report
+        init = ("designed (from x0)" if rep is not None and any(
+            c.name.startswith("gamma_0[") and c.source == "designed"
+            for c in rep.agent(agent.name).choices) else agent.barrier.init)
         lines.append(f"  barrier terms ({agent.barrier.gamma} gamma, init "
-                     f"{agent.barrier.init}, predicate form {agent.barrier.predicate_form}):")
+                     f"{init}, predicate form {agent.barrier.predicate_form}):")
         for j, d in enumerate(ab.terms):
             lines.append(f"    b{j + 1} = {d.h_text} - gamma{j + 1}(t)   [{d.term.role} of "
                          f"operator {d.term.operator + 1}]")
@@ -64,6 +68,7 @@ def check_report(spec: Spec | str | Path) -> str:
         lines.append("  switching instants: "
                      + ", ".join(format_number(s) for s in ab.switching))
         lines.append("")
+    lines += design_report.check_lines(design)
     for w in design.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines).rstrip() + "\n"
@@ -112,11 +117,16 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
             entry["warnings"].append(f"{a.name}: constraint = \"continuous\" and the rho "
                                      "condition with delta fails: the sampled loop is likely "
                                      "to alternate near the top of the barrier")
+        design_report.verdict(design, a.name, entry)
+        if design.report is not None:
+            entry["design"] = design_report.agent_json(design, a.name)
         if design.spec.safety is not None:
             from .safety_report import bounds_entry
             bounds_entry(design.spec, ab, entry)
         out[a.name] = entry
-    return {"agents": out}
+    for name, changes in design_report.suggestions(design).items():
+        out[name]["design_would_change"] = changes
+    return {"agents": out, "team": design_report.team_json(design)}
 
 
 def bounds_report(spec, as_json: bool = False) -> str:
@@ -167,6 +177,8 @@ def bounds_report(spec, as_json: bool = False) -> str:
             from .safety_report import bounds_lines
             lines += bounds_lines(e)
         lines += [f"  warning: {w}" for w in e["warnings"]]
+        lines += design_report.bounds_lines(e)
+    lines += design_report.team_lines(data)
     return "\n".join(lines)
 
 
