@@ -122,8 +122,9 @@ int main(int argc, char **argv)
             }
         }
     }
-    if (out != stdout && fclose(out) != 0) {
-        perror("harness");
+    /* a full disk shows up here at the latest: never exit 0 with a short file */
+    if (fflush(out) != 0 || ferror(out) || (out != stdout && fclose(out) != 0)) {
+        perror("harness: writing the trajectory");
         return 2;
     }
     return 0;

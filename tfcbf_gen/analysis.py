@@ -208,27 +208,40 @@ def _cache_key(design: Design, qp: str) -> str:
     return h.hexdigest()[:32]
 
 
+def _valid_deltas(design: Design):
+    """A cached payload holds every agent's finite delta >= 0 and nothing else."""
+    names = {ab.agent.name for ab in design.agents}
+
+    def valid(payload) -> bool:
+        if not isinstance(payload, dict) or set(payload) != names:
+            return False
+        for e in payload.values():
+            if not (isinstance(e, dict) and set(e) == {"method", "value", "note"}
+                    and isinstance(e["method"], str) and isinstance(e["note"], str)
+                    and isinstance(e["value"], (int, float)) and not isinstance(e["value"], bool)
+                    and math.isfinite(e["value"]) and e["value"] >= 0.0):
+                return False
+        return True
+    return valid
+
+
 def _cached_trajectory_deltas(design: Design, qp: str) -> dict[str, DeltaEstimate]:
-    """delta_trajectory, memoised on disk (``$TFCBF_CACHE``, default ~/.cache/tfcbf_gen):
-    the fixed point costs a few closed-loop runs and every command needs it."""
-    import json
-    import os
-    from pathlib import Path
-    root = Path(os.environ.get("TFCBF_CACHE", Path.home() / ".cache" / "tfcbf_gen"))
-    path = root / "deltas" / f"{design.spec.name}-{_cache_key(design, qp)}.json"
-    try:
-        data = json.loads(path.read_text())
+    """delta_trajectory, memoised on disk (:mod:`tfcbf_gen.cache`: keyed by the spec and the
+    package source, checksummed, every agent's value finite): the fixed point costs a few
+    closed-loop runs and every command needs it.  An invalid entry is recomputed."""
+    from . import cache
+    key = _cache_key(design, qp)
+    path = cache.entry_path("deltas", f"{design.spec.name}-{key}.json")
+    data = cache.load(path, key, _valid_deltas(design))
+    if data is not None:
         return {n: DeltaEstimate(**e) for n, e in data.items()}
-    except (OSError, ValueError, TypeError):
-        pass
     est, _, _ = delta_trajectory(design, qp)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps({n: vars(e) for n, e in est.items()}, sort_keys=True))
-        os.replace(tmp, path)
-    except OSError:
-        pass  # a read-only home only costs the recomputation
+    bad = [n for n, e in est.items() if e.value is None or not math.isfinite(e.value)]
+    if bad:
+        raise TfcbfError(f"the trajectory estimate of delta is not finite for agent {bad[0]} "
+                         "(the closed loop diverges); give delta in the spec or use "
+                         "analysis.delta_method = 'sampled'")
+    cache.store(path, key, {n: vars(e) for n, e in est.items()})
     return est
 
 

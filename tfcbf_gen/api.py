@@ -10,10 +10,8 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -242,43 +240,26 @@ def harness_dir() -> Path:
 def build_harness(design: barrier.Design, delta) -> Path:
     """Generate the controller into a cache folder keyed by its content and build the C
     harness against it with make; returns the executable (reused when nothing changed)."""
-    files = codegen.generate_files(design, delta)
-    hdir = harness_dir()
-    key = hashlib.sha256()
-    for rel in sorted(files):
-        key.update(rel.encode() + b"\0" + files[rel])
-    key.update((hdir / "tfcbf_harness.c").read_bytes() + (hdir / "Makefile").read_bytes())
-    cache = Path(os.environ.get("TFCBF_CACHE", Path.home() / ".cache" / "tfcbf_gen"))
-    root = cache / f"{design.spec.name}-{key.hexdigest()[:16]}"
-    exe = root / "build" / "harness"
-    if exe.is_file():
-        return exe
-    src = root / design.spec.name
-    codegen.write_folder(files, src)
-    proc = subprocess.run(["make", "-s", "-C", str(hdir), f"GEN={src}", f"NAME={design.spec.name}",
-                           f"BUILD={root / 'build'}"], capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise TfcbfError(f"building the C harness failed:\n{proc.stdout}{proc.stderr}")
-    return exe
+    from .harnessbuild import build
+    return build(design.spec.name, codegen.generate_files(design, delta), harness_dir())
 
 
 def run_c(design: barrier.Design, delta, out: Path):
     """Run the C closed loop; writes the CSV to ``out`` and returns it as a Table."""
     from .trajio import read_csv
+    from .fsio import atomic_file
     exe = build_harness(design, delta)
-    if out.is_dir():
-        raise TfcbfError(f"{out} is a directory; give a file name for the trajectory CSV")
-    tmp = out.with_name(f".{out.name}.tmp")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        proc = subprocess.run([str(exe), str(tmp)], capture_output=True, text=True)
+    with atomic_file(out, "trajectory CSV") as fh:  # the harness writes to stdout
+        try:
+            proc = subprocess.run([str(exe), "-"], stdout=fh, stderr=subprocess.PIPE, text=True)
+        except OSError as exc:
+            raise TfcbfError(f"cannot run the C harness {exe}: {exc.strerror or exc}") from None
         if proc.returncode != 0:
-            raise TfcbfError(f"the C harness failed: {proc.stderr.strip()}")
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise TfcbfError(f"cannot write {out}: {exc.strerror or exc}") from None
-    finally:
-        tmp.unlink(missing_ok=True)
+            if proc.returncode == -2:
+                raise KeyboardInterrupt
+            raise TfcbfError("the C harness failed: " + (proc.stderr.strip() or (
+                f"killed by signal {-proc.returncode}" if proc.returncode < 0 else
+                f"exit status {proc.returncode}, no message")))
     return read_csv(out)
 
 

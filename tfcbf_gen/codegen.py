@@ -5,17 +5,14 @@ agent, the team's plant for simulators), dimension macros and constant data.  Th
 step logic are hand-written C in ``runtime/``, copied unchanged.  Output is byte-for-byte
 reproducible: no timestamps, no absolute paths, ``repr``-exact numbers, sorted JSON.
 
-Writing is atomic: the folder is built next to the target and swapped in, so a failed
-generation leaves the previous folder untouched.
+Writing is crash-safe and never deletes a user's file: :mod:`tfcbf_gen.folders`.
 """
 
 from __future__ import annotations
 
-import difflib
 import json
 import math
 import os
-import shutil
 import tempfile
 from dataclasses import dataclass
 from importlib import resources
@@ -27,7 +24,7 @@ import casadi as ca
 from . import __version__
 from .analysis import DeltaEstimate
 from .barrier import AgentBarrier, Design, xbar_map
-from .errors import TfcbfError
+from .folders import diff_folder, write_folder  # noqa: F401 (the API of this module)
 from .models import dynamics_function
 from .sim import plant_function
 
@@ -199,79 +196,3 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(name=name).encode()
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
-
-
-def _is_generated_folder(out: Path) -> bool:
-    """An empty folder, or one that a previous generation wrote (it has our manifest)."""
-    entries = list(out.iterdir())
-    if not entries:
-        return True
-    try:
-        return json.loads((out / "manifest.json").read_text()).get("tool") == "tfcbf_gen"
-    except (OSError, ValueError, AttributeError):
-        return False
-
-
-def write_folder(files: dict[str, bytes], out: Path) -> None:
-    """Replace ``out`` by exactly ``files``, atomically (build beside it, then swap).
-
-    ``out`` must be absent, empty, or a folder an earlier generation wrote: a folder holding
-    anything else (a firmware source tree, say) is refused rather than replaced."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise TfcbfError(f"{out} exists and is not a directory; give a folder for the C files")
-    if out.is_dir() and not _is_generated_folder(out):
-        raise TfcbfError(f"{out} is not empty and was not written by tfcbf-gen (no manifest."
-                         "json of ours); generation replaces the whole folder, so give a new "
-                         "or empty folder")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.new-", dir=out.parent))
-    except OSError as exc:
-        raise TfcbfError(f"cannot create {out}: {exc.strerror or exc}") from None
-    old = None
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes 0700; a generated folder is ordinary
-        for rel, data in files.items():
-            (tmp / rel).write_bytes(data)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            os.rmdir(old)
-            os.replace(out, old)
-        os.replace(tmp, out)
-    except BaseException as exc:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if old is not None and old.exists() and not out.exists():
-            os.replace(old, out)  # put the previous folder back
-        if isinstance(exc, OSError):
-            raise TfcbfError(f"cannot write {out}: {exc.strerror or exc}") from None
-        raise
-    if old is not None:
-        shutil.rmtree(old)
-
-
-def diff_folder(files: dict[str, bytes], out: Path, max_lines: int = 200) -> list[str]:
-    """Unified diff between ``out`` on disk and a fresh generation; empty if identical."""
-    out = Path(out)
-    lines: list[str] = []
-    on_disk = {p.name for p in out.iterdir() if p.is_file()} if out.is_dir() else set()
-    for rel in sorted(set(files) | on_disk):
-        new = files.get(rel)
-        path = out / rel
-        old = path.read_bytes() if path.is_file() else None
-        if old == new:
-            continue
-        if old is None:
-            lines.append(f"missing: {rel}")
-        elif new is None:
-            lines.append(f"not generated (extra file): {rel}")
-        else:
-            lines += difflib.unified_diff(old.decode(errors="replace").splitlines(),
-                                          new.decode(errors="replace").splitlines(),
-                                          f"{out.name}/{rel} (on disk)",
-                                          f"{out.name}/{rel} (fresh)", lineterm="", n=2)
-    if len(lines) > max_lines:
-        lines = lines[:max_lines] + [f"... ({len(lines) - max_lines} more lines)"]
-    return lines

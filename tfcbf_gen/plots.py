@@ -26,7 +26,6 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping
@@ -39,6 +38,7 @@ from matplotlib.markers import MarkerStyle
 from matplotlib.path import Path as MplPath
 
 from .errors import TfcbfError
+from .fsio import atomic_file
 from .trajio import Table
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -325,13 +325,6 @@ def _slack(t, series) -> Figure:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".png", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png", dpi=DPI)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_file(path, "figure") as fh:
+        fig.savefig(fh, format="png", dpi=DPI)
     return path
