@@ -24,11 +24,12 @@ A term whose deadline is ``t* = 0`` (``G[0,b]``, the left part of an until) gets
 Step B (the paper's eq. (barrier); theory.md §3.1): the smooth minimum over the active terms,
 evaluated in the shifted, overflow-free form with the *active mask* ``mask_j in {0, 1}``:
 
-    bt_j = b_j + (1 - mask_j) BIG,      m = min_j bt_j,
+    bt_j = b_j if mask_j = 1, else BIG,      m = min_j bt_j,
     H    = m - (1/eta) ln sum_j exp(-eta (bt_j - m))
          = -(1/eta) ln sum_{j active} exp(-eta b_j),
 
-so ``min_j b_j - ln(p)/eta <= H <= min_j b_j`` over the active terms.
+so ``min_j b_j - ln(p)/eta <= H <= min_j b_j`` over the active terms (while they are below
+``BIG = 1e20``; a discharged term never enters, whatever its ``h``).
 
 Step C (the paper's switching rule, Section II-C): term ``j`` is active on ``[0, s_j]``
 (``s_j = b_j`` of its interval, or ``t*`` for eventually with ``deactivate_eventually =
@@ -288,7 +289,8 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
             warnings.append(f"{agent.name}: the until of operator {term.operator + 1} is "
                             "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
     t, mask = ca.SX.sym("t"), ca.SX.sym("mask", p)
-    bt = [h - d.gamma(t) + (1 - mask[j]) * BIG for j, (h, d) in enumerate(zip(hs, designs))]
+    # a masked term is the constant BIG, not h + BIG: no h, however large, overrides the mask
+    bt = [ca.if_else(mask[j] > 0.5, h - d.gamma(t), BIG) for j, (h, d) in enumerate(zip(hs, designs))]
     btv = ca.vertcat(*bt)
     m = ca.mmin(btv)
     eta = agent.tuning.eta

@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .barrier import AgentBarrier
-from .errors import TfcbfError
 from .fastfn import Evaluator
 from .models import dynamics_function
-from .qp import make_qp
+from .qp import (STATUS_ERR_NONFINITE, STATUS_ERR_OVERFLOW, STATUS_ERR_TIME, STATUS_MESSAGES,
+                 QPError, make_qp)
 
 STATUS_OK = 0
 STATUS_INACTIVE = 1  # no active term: the task is discharged, u = 0
@@ -70,9 +70,13 @@ class Controller:
 
     def step(self, xbar: np.ndarray, t: float) -> StepResult:
         b = self.barrier
+        if not math.isfinite(t) or not np.all(np.isfinite(xbar)):  # as the C step's entry
+            raise QPError(f"agent {b.agent.name} at t = {t}: non-finite time or state",
+                          STATUS_ERR_NONFINITE)
+        if t < 0.0:
+            raise QPError(f"agent {b.agent.name}: t = {t} < 0; the controller is defined for "
+                          "t >= 0", STATUS_ERR_TIME)
         mask = b.mask(t)
-        if not math.isfinite(t):
-            raise TfcbfError(f"agent {b.agent.name}: the time t = {t} is not finite")
         if not mask.any():  # task discharged: the input closest to 0 in the box
             u0 = [lo if lo > 0.0 else (hi if hi < 0.0 else 0.0) for lo, hi in zip(self.lb, self.ub)]
             return StepResult(np.array(u0), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
@@ -94,5 +98,11 @@ class Controller:
         for r in range(self.n):
             lf += dk[r] * f[r]
         c = self.delta - rho(H, self.alpha, self.beta, self.g1, self.g2) - dHdt - lf
-        sol = self.qp.solve(a, c, self.q, self.p, self.lb, self.ub)
+        try:
+            sol = self.qp.solve(a, c, self.q, self.p, self.lb, self.ub)
+        except QPError as exc:  # the inputs were finite: a non-finite value is an overflow
+            if exc.status != STATUS_ERR_NONFINITE:
+                raise
+            raise QPError(f"agent {b.agent.name} at t = {t}: {STATUS_MESSAGES[STATUS_ERR_OVERFLOW]}"
+                          f" (H = {H!r}, c = {c!r})", STATUS_ERR_OVERFLOW) from None
         return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), H, dbar, STATUS_OK)

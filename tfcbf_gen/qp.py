@@ -87,6 +87,8 @@ __all__ = [
     "STATUS_ERR_BOUNDS",
     "STATUS_ERR_NUMERIC",
     "STATUS_ERR_EVAL",
+    "STATUS_ERR_OVERFLOW",
+    "STATUS_ERR_TIME",
     "STATUS_MESSAGES",
 ]
 
@@ -99,6 +101,9 @@ STATUS_ERR_WEIGHT = -3
 STATUS_ERR_BOUNDS = -4
 STATUS_ERR_NUMERIC = -5
 STATUS_ERR_EVAL = -6
+STATUS_ERR_OVERFLOW = -7
+STATUS_ERR_TIME = -8
+QP_TOL = 1e-9  # TFCBF_QP_TOL of the double build
 
 STATUS_MESSAGES = {
     STATUS_OK: "ok",
@@ -109,6 +114,8 @@ STATUS_MESSAGES = {
     STATUS_ERR_BOUNDS: "inconsistent input bounds",
     STATUS_ERR_NUMERIC: "non-finite result",
     STATUS_ERR_EVAL: "function evaluation failed",
+    STATUS_ERR_OVERFLOW: "overflow: the constraint cannot be met in floating point",
+    STATUS_ERR_TIME: "time before the start (t < 0)",
 }
 
 _INF = math.inf
@@ -239,6 +246,24 @@ def _check(m, a, c, q, p, lb, ub, un) -> int:
     return STATUS_OK
 
 
+def _verify(m, a, c, un, u, eps) -> int:
+    """``tfcbf_qp_verify``: the answer meets ``a.u + eps >= c`` up to rounding
+    (``g >= -QP_TOL * scale``, ``scale = |c| + eps + sum |a_i| (|u_i| + |unom_i|)``), or the
+    status is STATUS_ERR_OVERFLOW (an intermediate such as 1/p or a_i^2/q_i overflowed)."""
+    g = eps - c
+    scale = abs(c) + eps
+    for i in range(m):
+        g = g + a[i] * u[i]
+        scale = scale + abs(a[i]) * (abs(u[i]) + abs(un[i]))
+    if not (_isfinite(g) and _isfinite(scale)):
+        return STATUS_ERR_OVERFLOW
+    return STATUS_OK if g >= -(QP_TOL * scale) else STATUS_ERR_OVERFLOW
+
+
+def _overflow() -> QPError:
+    return QPError(f"QP failed: {STATUS_MESSAGES[STATUS_ERR_OVERFLOW]}", STATUS_ERR_OVERFLOW)
+
+
 def _floats(x, m: int, name: str) -> list[float]:
     """x as a list of m Python floats; a scalar is broadcast."""
     arr = np.asarray(x, dtype=float)
@@ -281,6 +306,8 @@ def solve_tiny(a, c, q, p, lb, ub, unom=None) -> QPSolution:
     for i in range(m):
         phi0 = phi0 + a[i] * u[i]
     if phi0 >= c:  # constraint inactive at the nominal input
+        if _verify(m, a, c, un, u, 0.0) != STATUS_OK:
+            raise _overflow()
         return _solution(u, 0.0, 0.0, STATUS_OK)
     w = _breakpoints(m, a, q, lb, ub, un)
     lo, hi = 0.0, _INF
@@ -306,6 +333,8 @@ def solve_tiny(a, c, q, p, lb, ub, unom=None) -> QPSolution:
     eps = lam / p
     if not (_isfinite(lam) and _isfinite(eps) and all(_isfinite(x) for x in u)):
         raise QPError(f"QP failed: {STATUS_MESSAGES[STATUS_ERR_NUMERIC]}", STATUS_ERR_NUMERIC)
+    if _verify(m, a, c, un, u, eps) != STATUS_OK:
+        raise _overflow()
     return _solution(u, eps, lam, STATUS_OK)
 
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from .errors import SpecError
+from .fsio import ReadError, read_bytes
 from .models import Model
 from .spec_models import check_full_row_rank, read_model
 from .spec_tasks import check_tstar, read_task
@@ -146,12 +147,12 @@ _TOP_KEYS = {"name", "description", "time", "defaults", "barrier", "analysis", "
 def load_spec(path: str | Path) -> Spec:
     """Read, parse and check the spec at ``path``."""
     path = Path(path)
-    try:
-        data = path.read_bytes() if path.stat().st_size <= MAX_FILE_BYTES else None
-    except OSError as exc:
-        raise SpecError("", f"cannot read the file: {exc.strerror or exc}") from None
-    if data is None:
-        raise SpecError("", f"the file is larger than {MAX_FILE_BYTES} bytes")
+    try:  # a regular file only, at most MAX_FILE_BYTES read whatever stat says
+        data = read_bytes(path, MAX_FILE_BYTES, "file")
+    except ReadError as exc:
+        raise SpecError("", str(exc).replace("the file", "the spec file", 1)) from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]  # a UTF-8 byte-order mark (some Windows editors write one)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:

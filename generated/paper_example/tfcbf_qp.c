@@ -181,6 +181,30 @@ static int tfcbf_qp_check(int m, const tfcbf_real *a, tfcbf_real c,
     return TFCBF_OK;
 }
 
+/*
+ * The answer meets a.u + eps >= c up to rounding: g = a.u + eps - c >= -TOL * scale
+ * with scale = |c| + eps + sum |a_i| (|u_i| + |unom_i|) (the magnitudes u and phi are
+ * computed from), g and scale finite.  Otherwise an intermediate overflowed (1/p,
+ * a_i^2/q_i, a_i u_i, ...) and the "solution" is not one: TFCBF_ERR_OVERFLOW.
+ */
+static int tfcbf_qp_verify(int m, const tfcbf_real *a, tfcbf_real c,
+                           const tfcbf_real *unom, const tfcbf_real *u, tfcbf_real eps)
+{
+    tfcbf_real g = eps - c;
+    tfcbf_real scale = TFCBF_FABS(c) + eps;
+    tfcbf_real ui;
+    int i;
+    for (i = 0; i < m; ++i) {
+        ui = (unom != NULL) ? unom[i] : TFCBF_R(0.0);
+        g = g + a[i] * u[i];
+        scale = scale + TFCBF_FABS(a[i]) * (TFCBF_FABS(u[i]) + TFCBF_FABS(ui));
+    }
+    if (!TFCBF_ISFINITE(g) || !TFCBF_ISFINITE(scale)) {
+        return TFCBF_ERR_OVERFLOW;
+    }
+    return (g >= -(TFCBF_QP_TOL * scale)) ? TFCBF_OK : TFCBF_ERR_OVERFLOW;
+}
+
 int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
                    const tfcbf_real *q, tfcbf_real p,
                    const tfcbf_real *lb, const tfcbf_real *ub,
@@ -206,7 +230,7 @@ int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
     if (phi0 >= c) { /* constraint inactive at the nominal input */
         *eps = TFCBF_R(0.0);
         *lam = TFCBF_R(0.0);
-        return TFCBF_OK;
+        return tfcbf_qp_verify(m, a, c, unom, u, *eps);
     }
     n = tfcbf_qp_breakpoints(m, a, q, lb, ub, unom, work);
     lo = TFCBF_R(0.0);
@@ -241,5 +265,5 @@ int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
             st = TFCBF_ERR_NUMERIC;
         }
     }
-    return st;
+    return st == TFCBF_OK ? tfcbf_qp_verify(m, a, c, unom, u, *eps) : st;
 }

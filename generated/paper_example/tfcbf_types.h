@@ -49,6 +49,13 @@ typedef double tfcbf_real;
 
 #define TFCBF_ISFINITE(x) isfinite(x)
 
+/* Relative rounding tolerance of the QP's final check a.u + eps >= c (tfcbf_qp.c). */
+#ifdef TFCBF_REAL_FLOAT
+#define TFCBF_QP_TOL TFCBF_R(1e-4)
+#else
+#define TFCBF_QP_TOL TFCBF_R(1e-9)
+#endif
+
 typedef enum tfcbf_status {
     /* success */
     TFCBF_OK = 0,
@@ -61,7 +68,10 @@ typedef enum tfcbf_status {
     TFCBF_ERR_WEIGHT = -3,    /* weight q_i <= 0 or slack weight p <= 0 */
     TFCBF_ERR_BOUNDS = -4,    /* lb > ub, NaN bound, lb = +inf or ub = -inf */
     TFCBF_ERR_NUMERIC = -5,   /* result not finite (overflow) */
-    TFCBF_ERR_EVAL = -6       /* a generated function reported failure */
+    TFCBF_ERR_EVAL = -6,      /* a generated function reported failure */
+    TFCBF_ERR_OVERFLOW = -7,  /* finite inputs, but an intermediate overflowed (H, rho(H),
+                                 1/p, a_i^2/q_i, ...): no answer meets the constraint */
+    TFCBF_ERR_TIME = -8       /* t < 0: the controller is defined from t = 0 on */
 } tfcbf_status;
 
 #ifdef __cplusplus

@@ -40,7 +40,7 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[32];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int iw[1];
     const tfcbf_real *arg[3];
@@ -49,8 +49,18 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
+       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
+    }
+    for (i = 0; i < 9; ++i) {
+        if (!TFCBF_ISFINITE(xbar[i])) {
+            return TFCBF_ERR_NONFINITE;
+        }
+    }
+    if (t < TFCBF_R(0.0)) {
+        return TFCBF_ERR_TIME;
     }
     if (tfcbf_mask(3, paper_example_04_r1_deactivation, t, mask) == 0) {
         /* task discharged: the input closest to 0 in the box */
@@ -78,7 +88,9 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (paper_example_04_r1_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    return tfcbf_step_qp(&paper_example_04_r1_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_qp(&paper_example_04_r1_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    /* every input was finite: a non-finite value further on is an overflow */
+    return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
 }
 
 /* ---- agent r2 ------------------------------------------------------------------- */
@@ -114,7 +126,7 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[33];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int iw[1];
     const tfcbf_real *arg[3];
@@ -123,8 +135,18 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
+       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
+    }
+    for (i = 0; i < 9; ++i) {
+        if (!TFCBF_ISFINITE(xbar[i])) {
+            return TFCBF_ERR_NONFINITE;
+        }
+    }
+    if (t < TFCBF_R(0.0)) {
+        return TFCBF_ERR_TIME;
     }
     if (tfcbf_mask(3, paper_example_04_r2_deactivation, t, mask) == 0) {
         /* task discharged: the input closest to 0 in the box */
@@ -152,7 +174,9 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (paper_example_04_r2_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    return tfcbf_step_qp(&paper_example_04_r2_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_qp(&paper_example_04_r2_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    /* every input was finite: a non-finite value further on is an overflow */
+    return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
 }
 
 /* ---- agent r3 ------------------------------------------------------------------- */
@@ -188,7 +212,7 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real dH_dt;
     tfcbf_real f[3];
     tfcbf_real g[9];
-    tfcbf_real w[29];
+    tfcbf_real w[33];
     tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
     int iw[1];
     const tfcbf_real *arg[3];
@@ -197,8 +221,18 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
+       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
+    }
+    for (i = 0; i < 9; ++i) {
+        if (!TFCBF_ISFINITE(xbar[i])) {
+            return TFCBF_ERR_NONFINITE;
+        }
+    }
+    if (t < TFCBF_R(0.0)) {
+        return TFCBF_ERR_TIME;
     }
     if (tfcbf_mask(3, paper_example_04_r3_deactivation, t, mask) == 0) {
         /* task discharged: the input closest to 0 in the box */
@@ -226,6 +260,8 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     if (paper_example_04_r3_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    return tfcbf_step_qp(&paper_example_04_r3_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    i = tfcbf_step_qp(&paper_example_04_r3_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    /* every input was finite: a non-finite value further on is an overflow */
+    return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
 }
 

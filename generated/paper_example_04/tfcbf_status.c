@@ -23,6 +23,10 @@ const char *tfcbf_status_message(int status)
         return "non-finite result";
     case TFCBF_ERR_EVAL:
         return "function evaluation failed";
+    case TFCBF_ERR_OVERFLOW:
+        return "overflow: the constraint cannot be met in floating point";
+    case TFCBF_ERR_TIME:
+        return "time before the start (t < 0)";
     default:
         return "unknown status";
     }

@@ -10,6 +10,23 @@
  * i.e. a . u + eps >= c with a = g_k^T dH/dx_k^T, c = delta - rho(H) - dH/dt - dH/dx_k f_k,
  * and solves it exactly (tfcbf_qp.h).  The same arithmetic, in the same order, is in
  * tfcbf_gen/controller.py; the two closed loops agree to rounding.
+ *
+ * Statuses of a generated step function <name>_<agent>_step(xbar, t, u, eps, H), checked
+ * in this order at its entry:
+ *   TFCBF_ERR_ARG        a NULL pointer;
+ *   TFCBF_ERR_NONFINITE  t or any entry of xbar is NaN or infinite (whatever t is, also
+ *                        after every task is discharged, and also for a neighbour's state
+ *                        that only discharged terms read);
+ *   TFCBF_ERR_TIME       t < 0 (the barrier is designed for t >= 0 only);
+ *   TFCBF_INACTIVE       every term is discharged (t beyond the last switching instant):
+ *                        u = the point of the box closest to 0, eps = 0, H = +inf;
+ * then, with every input finite:
+ *   TFCBF_ERR_OVERFLOW   H, dH/dt, rho(H) or the QP overflowed (e.g. a huge |H| far from
+ *                        the design range); u and eps are not a valid answer;
+ *   TFCBF_ERR_EVAL       a CasADi function failed;
+ *   TFCBF_OK             u, eps solve the QP (tfcbf_qp.h), H is the barrier value.
+ * A discharged term cannot influence H, however large its h: it enters the smooth minimum
+ * as the constant TFCBF's BIG (1e20), not as h + BIG (tfcbf_gen/barrier.py).
  */
 #ifndef TFCBF_STEP_H
 #define TFCBF_STEP_H

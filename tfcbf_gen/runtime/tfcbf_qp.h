@@ -40,7 +40,11 @@
  * lam = (c - base) / slope, clamped to [lo, hi] against rounding. Cost
  * O(m^2) for the m <= ~6 of a robot. Divisions are only by a_i != 0, q_i > 0,
  * p > 0 and slope >= 1/p > 0; an overflow (e.g. c p > DBL_MAX) is reported as
- * TFCBF_ERR_NUMERIC. Results in the subnormal range (e.g. c ~ 1e-300) lose
+ * TFCBF_ERR_NUMERIC.  Every answer is finally checked against its constraint:
+ * a.u + eps - c >= -TFCBF_QP_TOL (|c| + eps + sum |a_i u_i|), all finite; an
+ * overflow that hides in an intermediate (1/p for p < 1/DBL_MAX, a_i^2/q_i for
+ * |a_i| > 1.3e154 or a subnormal q_i) would otherwise give lam = 0 and a
+ * violated constraint, and is reported as TFCBF_ERR_OVERFLOW. Results in the subnormal range (e.g. c ~ 1e-300) lose
  * relative precision, as any computation there does.
  * Without bounds and unom = 0 this is lam = max(0, c) / (sum a_i^2/q_i + 1/p);
  * a = 0 gives lam = c p.
@@ -82,8 +86,9 @@ extern "C" {
  *   lam    out: multiplier of a.u + eps >= c (0 when inactive)
  * Returns TFCBF_OK, or a negative tfcbf_status on bad input
  * (TFCBF_ERR_ARG, _NONFINITE, _WEIGHT, _BOUNDS, checked in this order;
- * outputs untouched) or on overflow (TFCBF_ERR_NUMERIC; outputs written but
- * not finite). Reentrant: no global state, no allocation, no I/O.
+ * outputs untouched) or on overflow (TFCBF_ERR_NUMERIC: outputs written but
+ * not finite; TFCBF_ERR_OVERFLOW: outputs written, finite, but violating the
+ * constraint; never use them). Reentrant: no global state, no allocation, no I/O.
  */
 int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
                    const tfcbf_real *q, tfcbf_real p,
