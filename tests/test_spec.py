@@ -576,7 +576,7 @@ def test_missing_file(tmp_path):
 
 
 def test_directory_instead_of_file(tmp_path):
-    _load_refused(tmp_path, "cannot read the file: Is a directory")
+    _load_refused(tmp_path, "cannot read the file: it is a directory")
 
 
 def test_invalid_toml():

@@ -58,7 +58,8 @@ from .spec import Agent, Spec
 from .spec_tasks import predicate_function
 from .syntax import AgentRef, BinOp, Call, Name, Num, Predicate, children
 
-BIG = 1e20  # offset that removes a masked term from the smooth minimum
+BIG = 1e20  # the value of a masked term in the smooth minimum
+SUP_H_LIMIT = 1e9  # largest sup h_j accepted (spec.RANGES are chosen against it)
 
 
 @dataclass(frozen=True)
@@ -195,10 +196,16 @@ def _sup(h: ca.SX, xs: ca.SX, lower: np.ndarray, upper: np.ndarray, where: str, 
     x0 = np.zeros(len(lower))
     x0[finite] = 0.5 * (lower[finite] + upper[finite])
     value, x, ok = maximise(h, xs, lower, upper, x0)
-    if not ok or not math.isfinite(value) or value > 1e9:
-        raise SpecError(where, f"cannot bound sup {what} over the analysis domain (is it "
-                               "unbounded? positions are limited by [analysis].domain, other "
-                               "states are free)")
+    if ok and math.isfinite(value) and value > SUP_H_LIMIT:
+        raise SpecError(where, f"sup {what} over the analysis domain is {value:.3g}, above the "
+                               f"limit {SUP_H_LIMIT:g} of the tool (it keeps gamma_0, rho(H) and "
+                               "the QP data far from overflow); scale the predicate down, e.g. "
+                               "divide both sides by a constant")
+    if not ok or not math.isfinite(value):
+        raise SpecError(where, f"cannot bound sup {what} over the analysis domain: the "
+                               "maximisation did not converge (is it unbounded? positions are "
+                               "limited by [analysis].domain, other states are free; a very "
+                               "small barrier.smoothing also stalls it)")
     return value, x
 
 

@@ -163,7 +163,7 @@ def read_bytes(path: str | Path, limit: int, what: str = "file") -> bytes:
     except OSError as exc:
         raise ReadError(f"cannot read the {what}: {describe(exc)}") from None
     if len(data) > limit:
-        raise ReadError(f"the {what} is larger than {limit:,} bytes")
+        raise ReadError(f"the {what} is larger than {limit} bytes")
     return data
 
 

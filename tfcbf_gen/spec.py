@@ -24,6 +24,29 @@ from .validate import (C_KEYWORDS, check_keys, choice, identifier, number, numbe
                        positive, string, table)
 
 MAX_FILE_BYTES = 1 << 20
+MAX_PERIODS = 10_000_000  # ~2 h of a 1 kHz loop; memory (~0.2 kB/period/agent) and time
+
+# Accepted ranges of the real parameters (README "Parameter limits").  They keep every
+# intermediate of the barrier (gamma_0 = fraction r_j, rho(H) ~ |H|^(1 + 1/mu)) and of the
+# QP (1/p, a_i^2/q_i, c p) many orders of magnitude inside double precision for barrier
+# values up to the sup-h limit (1e9, barrier.SUP_H_LIMIT), so that every spec that passes
+# `check` also simulates and generates.
+RANGES = {
+    "alpha": (0.0, 1e6), "beta": (0.0, 1e6), "eta": (1e-3, 1e6), "c_tilde": (0.0, 1e6),
+    "delta": (0.0, 1e9), "slack_weight": (1e-6, 1e12), "input_weight": (1e-6, 1e6),
+    "gamma0_fraction": (-1e3, 1.0), "lindemann_margin": (0.0, 1e6), "decay_factor": (1.0, 1e3),
+    "r_des": (0.0, 1e6), "smoothing": (1e-12, 1.0), "eventually_time": (0.0, 1e9),
+    "gain": (0.0, 1e3), "sigma": (1e-3, 1e3),
+}
+
+
+def in_range(x: float, key: str, where: str) -> float:
+    """``x`` if it lies in RANGES[key] (bounds as the checks before it left them)."""
+    lo, hi = RANGES[key]
+    if not lo <= x <= hi:
+        raise SpecError(where, f"{x!r} is outside the accepted range [{lo:g}, {hi:g}] of "
+                               f"{key} (README, Parameter limits)")
+    return x
 SPEC_NAME = re.compile(r"[a-z][a-z0-9_]{0,31}")
 
 
@@ -150,7 +173,7 @@ def load_spec(path: str | Path) -> Spec:
     try:  # a regular file only, at most MAX_FILE_BYTES read whatever stat says
         data = read_bytes(path, MAX_FILE_BYTES, "file")
     except ReadError as exc:
-        raise SpecError("", str(exc).replace("the file", "the spec file", 1)) from None
+        raise SpecError("", str(exc)) from None
     if data.startswith(b"\xef\xbb\xbf"):
         data = data[3:]  # a UTF-8 byte-order mark (some Windows editors write one)
     try:
@@ -214,8 +237,10 @@ def _time(t: dict) -> tuple[float, float, str]:
     if dt > horizon:
         raise SpecError("time.dt", f"the period {dt} is longer than the horizon {horizon}")
     steps = horizon / dt
-    if steps > 10_000_000:  # also catches an overflow to inf
-        raise SpecError("time.dt", f"{steps:.3g} periods; the limit is 10,000,000")
+    if steps > MAX_PERIODS:  # also catches an overflow to inf
+        raise SpecError("time.dt", f"{steps:.3g} periods; the limit is {MAX_PERIODS:,} (a "
+                                   "simulation stores every period: ~0.2 kB per period and "
+                                   "agent, and runs ~20k periods/s)")
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise SpecError("time.dt", f"the horizon {horizon} is not a whole number of periods "
                                    f"of {dt} s")
@@ -265,6 +290,12 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
                 values[key] = ws
             else:
                 values[key] = positive(v, w)
+    for key, v in values.items():
+        if key in RANGES and key in t:
+            w = f"{where}.{key}"
+            for i, x in enumerate(v if isinstance(v, tuple) else (v,)):
+                if x is not None:
+                    in_range(x, key, f"{w}[{i}]" if isinstance(v, tuple) else w)
     return Tuning(**values)
 
 
@@ -301,6 +332,9 @@ def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
             values[key] = positive(v, w, strict=(key == "smoothing"))
         elif key == "r_des":
             values[key] = positive(v, w, strict=False)
+    for key, v in values.items():
+        if key in RANGES and key in t and isinstance(v, float):
+            in_range(v, key, f"{where}.{key}")
     return BarrierOptions(**values)
 
 
@@ -352,8 +386,9 @@ def _analysis(t: dict) -> Analysis:
 def _coupling(t: dict) -> Coupling:
     check_keys(t, "coupling", {"model", "gain", "sigma"})
     model = choice(t.get("model", "none"), "coupling.model", ("none", "repulsion"))
-    gain = positive(t.get("gain", 0.3), "coupling.gain", strict=False)
-    sigma = positive(t.get("sigma", 0.5), "coupling.sigma")
+    gain = in_range(positive(t.get("gain", 0.3), "coupling.gain", strict=False), "gain",
+                    "coupling.gain")
+    sigma = in_range(positive(t.get("sigma", 0.5), "coupling.sigma"), "sigma", "coupling.sigma")
     return Coupling(model, gain, sigma)
 
 
