@@ -225,11 +225,17 @@ def test_interval_without_samples_is_a_spec_error():
     assert "agents[0].task" in str(exc.value)
 
 
-def test_trajectory_shorter_than_the_interval_is_a_spec_error():
+def test_trajectory_shorter_than_the_interval_is_undetermined():
+    """Issue 13 item 8: a run cut before the task's end decides nothing."""
     spec = make_spec({"a": "F[6,8](a.p[0] <= 3)"})
     t = np.arange(6.0)
-    with pytest.raises(SpecError, match="no sample"):
-        robustness(spec, make_trajectory(spec, t, {"a": line(t)}))
+    r = robustness(spec, make_trajectory(spec, t, {"a": line(t)}))["a"]
+    assert r.satisfied is None and math.isnan(r.robustness)
+    assert "needs samples on [6, 8]" in r.reason and not r.operators[0].covered
+    t = np.arange(7.5, step=0.5)  # reaches into the window, not to its end: still undetermined
+    assert robustness(spec, make_trajectory(spec, t, {"a": line(t)}))["a"].satisfied is None
+    t = np.arange(9.0)  # covers it: decided
+    assert robustness(spec, make_trajectory(spec, t, {"a": line(t)}))["a"].satisfied is not None
 
 
 def test_rejects_other_inputs():

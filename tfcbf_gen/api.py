@@ -281,6 +281,11 @@ def compare_data(spec, qp: str = "tiny") -> dict:
         diff = np.abs(diff)
         return math.inf if np.isnan(diff).any() else float(np.max(diff, initial=0.0))
 
+    ct = c.column("t")
+    if len(ct) != len(py.t) or not np.array_equal(ct, py.t):
+        raise TfcbfError(f"the C trajectory has {len(ct)} samples to t = {ct[-1]:g} s, the "
+                         f"Python one {len(py.t)} to t = {py.t[-1]:g} s; refusing to compare "
+                         "runs that do not cover the same times")
     err = {"x": 0.0, "u": 0.0, "H": 0.0}
     for a in spec.agents:
         n = a.name
@@ -361,9 +366,13 @@ def robustness_report(spec_path, trajectory, as_json: bool) -> str:
         return to_json(robustness_json(result))
     lines = []
     for name, r in result.items():
-        lines.append(f"agent {name}: robustness {r.robustness:.6g} "
-                     f"({'satisfied' if r.satisfied else 'violated'})")
-        lines += [f"  {o.robustness:12.6g}  {o.text}" for o in r.operators]
+        if r.satisfied is None:
+            lines.append(f"agent {name}: robustness undetermined ({r.reason})")
+        else:
+            lines.append(f"agent {name}: robustness {r.robustness:.6g} "
+                         f"({'satisfied' if r.satisfied else 'violated'})")
+        lines += [f"  {o.robustness:12.6g}  {o.text}" if o.covered else
+                  f"  {'not covered':>12}  {o.text}" for o in r.operators]
     return "\n".join(lines)
 
 
@@ -379,6 +388,11 @@ def plot_command(trajectory, spec, out) -> list[Path]:
     if s is not None:
         _check_columns(table, s, str(trajectory))
     design = barrier.build(s) if s else None
+    t = table.column("t")
+    if s is not None and (t[0] > 0.0 or t[-1] < s.horizon * (1.0 - 1e-12)):
+        sys.stderr.write(f"warning: {trajectory} covers t = {t[0]:g} .. {t[-1]:g} s, not the "
+                         f"spec's 0 .. {s.horizon:g} s; the figures show only that span and "
+                         "say nothing about the rest\n")
     paths = plot_all(table, spec=s, design=design, eps_max=None, out_dir=Path(out))
     for p in paths:
         sys.stderr.write(f"wrote {p}\n")

@@ -28,6 +28,13 @@ not exactly 15 in binary.  An interval that holds no sample is a :class:`SpecErr
 
 A non-finite state (NaN) makes the robustness NaN; :func:`robustness_json` writes such a
 value as ``null`` so that the JSON stays standard.
+
+Coverage.  An operator is decided by the samples of :func:`needed_time` (``[a, b]``, from
+``0`` for an until).  When the trajectory does not reach back to its start or forward to its
+end (a run cut short), the operator is *not covered*: its robustness is unknown (NaN, JSON
+``null``, ``"covered": false``), and the task is *undetermined* (``satisfied`` is ``None``,
+JSON ``null``, with a ``reason``) -- unless another, covered operator is already negative,
+which makes the task violated whatever the rest.
 """
 
 from __future__ import annotations
@@ -55,15 +62,17 @@ TIME_TOLERANCE = 1e-9  # relative to the sample spacing
 @dataclass(frozen=True)
 class OperatorRobustness:
     text: str  # the operator in canonical form (printer.to_text)
-    robustness: float
+    robustness: float  # NaN when the trajectory does not cover the operator's time
+    covered: bool = True
 
 
 @dataclass(frozen=True)
 class AgentRobustness:
     name: str
-    robustness: float  # min over the operators of the task
-    satisfied: bool  # robustness >= 0
+    robustness: float  # min over the operators of the task; NaN when undetermined
+    satisfied: bool | None  # robustness >= 0; None: undetermined (see reason)
     operators: tuple[OperatorRobustness, ...]
+    reason: str = ""  # why satisfied is None
 
 
 @dataclass(frozen=True)
@@ -91,13 +100,41 @@ def robustness(spec: Spec, data: "Table | Trajectory") -> dict[str, AgentRobustn
     out: dict[str, AgentRobustness] = {}
     for agent in spec.agents:
         s = _Samples(t, states, constants, tol, agent, spec)
-        ops = tuple(OperatorRobustness(to_text(op), _operator(op, s))
-                    for op in agent.task.operators)
-        rho = min((o.robustness for o in ops), default=math.inf)
-        if any(math.isnan(o.robustness) for o in ops):
-            rho = math.nan
-        out[agent.name] = AgentRobustness(agent.name, rho, bool(rho >= 0.0), ops)
+        ops, missing = [], []
+        for op in agent.task.operators:
+            start, end = needed_time(op)
+            if t[0] <= start + tol and t[-1] >= end - tol:
+                ops.append(OperatorRobustness(to_text(op), _operator(op, s)))
+            else:
+                ops.append(OperatorRobustness(to_text(op), math.nan, covered=False))
+                missing.append(f"{to_text(op)} needs samples on [{format_number(start)}, "
+                               f"{format_number(end)}]")
+        out[agent.name] = _verdict(agent.name, tuple(ops), missing, t)
     return out
+
+
+def needed_time(op) -> tuple[float, float]:
+    """The time span whose samples decide ``op``: ``[a, b]``, or ``[0, b]`` for an until
+    (psi1 must hold from t = 0 on)."""
+    a = 0.0 if isinstance(op, Until) else op.interval.a
+    return a, op.interval.b
+
+
+def _verdict(name: str, ops: tuple[OperatorRobustness, ...], missing: list[str],
+             t: np.ndarray) -> AgentRobustness:
+    """A task with an uncovered operator is undetermined, unless a covered operator is
+    already violated (then the minimum is negative whatever the rest)."""
+    rho = min((o.robustness for o in ops), default=math.inf)
+    if any(math.isnan(o.robustness) for o in ops):
+        rho = math.nan
+    if not missing:
+        return AgentRobustness(name, rho, bool(rho >= 0.0), ops)
+    if any(o.covered and o.robustness < 0.0 for o in ops):
+        return AgentRobustness(name, math.nan, False, ops,
+                               "violated by a covered operator; the others are not covered")
+    reason = (f"the trajectory covers t = {t[0]:g} .. {t[-1]:g} s only; "
+              + "; ".join(missing))
+    return AgentRobustness(name, math.nan, None, ops, reason)
 
 
 def robustness_json(result: Mapping[str, AgentRobustness]) -> dict:
@@ -105,7 +142,9 @@ def robustness_json(result: Mapping[str, AgentRobustness]) -> dict:
     return {"agents": {
         name: {"robustness": _json_number(r.robustness),
                "satisfied": r.satisfied,
-               "operators": [{"text": o.text, "robustness": _json_number(o.robustness)}
+               **({"reason": r.reason} if r.reason else {}),
+               "operators": [{"text": o.text, "robustness": _json_number(o.robustness),
+                              **({} if o.covered else {"covered": False})}
                              for o in r.operators]}
         for name, r in result.items()}}
 
