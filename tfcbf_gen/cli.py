@@ -120,21 +120,29 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     filename = getattr(args, "spec", None) or getattr(args, "trajectory", None)
+    from . import interrupt
+    interrupt.install()
     try:
         return args.run(args)
-    except SpecError as exc:
+    except (SpecError, TfcbfError) as exc:
+        if interrupt.requested():  # a failure caused by a swallowed Ctrl-C
+            sys.stderr.write("interrupted\n")
+            return 130
+        if isinstance(exc, CheckFailed):
+            sys.stderr.write(f"{filename}: {exc}\n")
+            return 1
+        if not isinstance(exc, SpecError):
+            sys.stderr.write(f"{filename}: error: {exc}\n")
+            return 2
         sys.stderr.write(exc.render(getattr(exc, "filename", None) or filename) + "\n")
-        return 2
-    except CheckFailed as exc:
-        sys.stderr.write(f"{filename}: {exc}\n")
-        return 1
-    except TfcbfError as exc:
-        sys.stderr.write(f"{filename}: error: {exc}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
     except Exception as exc:  # noqa: BLE001 - the user gets one line, never a traceback
+        if interrupt.requested():  # a Ctrl-C that a C extension turned into another error
+            sys.stderr.write("interrupted\n")
+            return 130
         if os.environ.get("TFCBF_DEBUG"):
             raise
         sys.stderr.write(f"{filename}: internal error: {type(exc).__name__}: {exc} "

@@ -11,6 +11,8 @@ import math
 import casadi as ca
 import numpy as np
 
+from . import interrupt
+
 _BASE = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
          "ipopt.max_iter": 500}
 
@@ -33,6 +35,7 @@ def maximise(f: ca.SX, x: ca.SX, lbx, ubx, x0, g: ca.SX | None = None,
         solver = ca.nlpsol("maximise", "ipopt", nlp,
                            dict(_BASE, **{"ipopt.hessian_approximation": hessian}))
         res = solver(**args)
+        interrupt.check()  # CasADi swallows a Ctrl-C during the solve
         if solver.stats()["success"]:
             return -float(res["f"]), np.asarray(res["x"], dtype=float).ravel(), True
     value = -float(res["f"])
