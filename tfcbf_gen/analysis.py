@@ -139,7 +139,7 @@ def delta_trajectory(design: Design, qp: str = "tiny", start: dict[str, float] |
             deltas[ab.agent.name] = first if first is not None else ab.agent.tuning.c_tilde
     history = [dict(deltas)]
     for it in range(1, TRAJECTORY_ITERATIONS + 1):
-        traj = simulate(design, deltas, qp)
+        traj = simulate(design, deltas, qp, progress=f"delta estimate, run {it}")
         new = {}
         for ab in design.agents:
             a = ab.agent

@@ -273,7 +273,7 @@ def compare_data(spec, qp: str = "tiny") -> dict:
     design = barrier.build(spec)
     d = deltas(design, "tiny")
     from .sim import simulate as run
-    py = run(design, {k: v.value for k, v in d.items()}, qp)
+    py = run(design, {k: v.value for k, v in d.items()}, qp, progress="Python closed loop")
     with tempfile.TemporaryDirectory() as tmp:
         c = run_c(design, d, Path(tmp) / "c.csv")
 

@@ -90,10 +90,13 @@ class Trajectory:
 
 
 class _Progress:
-    """A one-line progress bar on a terminal (stderr); silent otherwise."""
+    """A one-line progress bar on a terminal (stderr); silent otherwise.  ``enabled`` may be
+    the label to show ("delta estimate, run 2") instead of "simulating"."""
 
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.enabled, self.last = total, enabled and sys.stderr.isatty(), -1
+    def __init__(self, total: int, enabled: bool | str):
+        self.total, self.enabled, self.last = max(total, 1), bool(enabled), -1
+        self.enabled = self.enabled and sys.stderr.isatty()
+        self.label = enabled if isinstance(enabled, str) else "simulating"
 
     def update(self, i: int) -> None:
         if not self.enabled:
@@ -102,12 +105,12 @@ class _Progress:
         if pct != self.last:
             self.last = pct
             bar = "#" * (pct // 4)
-            sys.stderr.write(f"\rsimulating [{bar:<25}] {pct:3d}%")
+            sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
             sys.stderr.flush()
 
     def close(self) -> None:
         if self.enabled:
-            sys.stderr.write("\r" + " " * 45 + "\r")
+            sys.stderr.write("\r" + " " * (len(self.label) + 35) + "\r")
 
 
 def rk4(F, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
@@ -125,7 +128,7 @@ def euler(F, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
 
 
 def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
-             progress: bool = False) -> Trajectory:
+             progress: bool | str = False) -> Trajectory:
     """Run the closed loop of ``design`` over the horizon with the given ``delta_k``."""
     spec = design.spec
     ctrls = [Controller(b, deltas[b.agent.name], qp) for b in design.agents]

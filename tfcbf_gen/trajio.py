@@ -127,7 +127,7 @@ def _parse(path: Path, lines) -> Table:
             block[k] = [float(c) for c in cells]
         except ValueError:
             raise _fail(path, f"line {i}", "a value is not a number") from None
-        t = block[k, 0]
+        t = float(block[k, 0])
         if not (math.isfinite(t) and t > last_t):
             raise _fail(path, f"line {i}", "times (column t) must be finite and strictly "
                                            f"increasing, got {t!r} after {last_t!r}")
