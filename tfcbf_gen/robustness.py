@@ -171,9 +171,11 @@ def _table_states(spec: Spec, table: Table) -> tuple[np.ndarray, dict[str, np.nd
         names = [f"{a.name}.x{i}" for i in range(a.model.n)]
         missing = [c for c in names if c not in table.columns]
         if missing:
-            raise SpecError(where, f"the trajectory has no column '{missing[0]}': agent "
-                                   f"'{a.name}' has {a.model.n} states, columns "
-                                   f"{names[0]} .. {names[-1]} are needed")
+            exc = SpecError("line 1", f"the trajectory has no column '{missing[0]}': agent "
+                                      f"'{a.name}' has {a.model.n} states, columns "
+                                      f"{names[0]} .. {names[-1]} are needed")
+            exc.filename = where  # the CSV's name, not the spec's
+            raise exc
         states[a.name] = np.column_stack([table.column(c) for c in names])
     return np.asarray(table.column("t"), dtype=float), states
 
