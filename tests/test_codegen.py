@@ -36,7 +36,7 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import analysis, barrier, cli, codegen
+from tfcbf_gen import analysis, barrier, cli, codegen, folders
 from tfcbf_gen.barrier import Design
 from tfcbf_gen.controller import Controller
 from tfcbf_gen.models import dynamics_function
@@ -824,31 +824,35 @@ def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_pa
     half-written new one removed."""
     out = tmp_path / "small_team"
     shutil.copytree(small.folder, out)
-    (out / "manifest.json").write_text('{"tool": "tfcbf_gen"}\n')  # ours, but stale
+    (out / "small_team.c").write_text("/* stale */\n")  # ours, but stale
     before = _snapshot(out)
-    real = Path.write_bytes
+    real = folders.create_exclusive
     calls = []
 
-    def write_bytes(self, data):
-        calls.append(self.name)
+    def create_exclusive(path):
+        calls.append(path.name)
         if len(calls) == 5:
             raise OSError(28, "No space left on device")
-        return real(self, data)
+        return real(path)
 
-    monkeypatch.setattr(Path, "write_bytes", write_bytes)
+    monkeypatch.setattr(folders, "create_exclusive", create_exclusive)
     rc, stdout, err = _main(capsys, "generate", str(small_spec_path), "-o", str(out))
     assert rc == 2, err
-    assert "No space left on device" in err and "Traceback" not in err
+    assert "no space left on the device" in err and "Traceback" not in err
     assert len(calls) == 5
     assert _snapshot(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small_team"]
 
 
 def test_generate_overwrites_a_previous_folder_exactly(small, small_spec_path, tmp_path, capsys):
-    """A successful generation replaces the folder: stale extra files disappear."""
+    """A successful generation replaces the folder: files an earlier generation wrote and
+    this one does not disappear (a file of the user's makes it refuse: test_hardening_io)."""
     out = tmp_path / "small_team"
     shutil.copytree(small.folder, out)
     (out / "stale.o").write_bytes(b"\0")
+    doc = json.loads((out / "manifest.json").read_text())
+    doc["files"].append("stale.o")  # as if an earlier version of the tool had written it
+    (out / "manifest.json").write_text(json.dumps(doc))
     (out / "small_team.c").write_text("old\n")
     rc, _, err = _main(capsys, "generate", str(small_spec_path), "-o", str(out))
     assert rc == 0, err

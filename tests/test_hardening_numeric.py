@@ -326,7 +326,7 @@ def test_item12_sup_h_limit_has_its_own_message():
 
 def test_item13_period_cap_is_stated_with_its_reason():
     text = one().replace("horizon = 4.0\ndt = 0.05", "horizon = 100.0\ndt = 0.000001")
-    with pytest.raises(SpecError, match="the limit is 10,000,000 .*per period") as info:
+    with pytest.raises(SpecError, match="the limit is 10,000,000 \\(memory and run time") as info:
         parse_spec(text)
     assert info.value.location.path == "time.dt"
 

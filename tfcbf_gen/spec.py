@@ -238,9 +238,8 @@ def _time(t: dict) -> tuple[float, float, str]:
         raise SpecError("time.dt", f"the period {dt} is longer than the horizon {horizon}")
     steps = horizon / dt
     if steps > MAX_PERIODS:  # also catches an overflow to inf
-        raise SpecError("time.dt", f"{steps:.3g} periods; the limit is {MAX_PERIODS:,} (a "
-                                   "simulation stores every period: ~0.2 kB per period and "
-                                   "agent, and runs ~20k periods/s)")
+        raise SpecError("time.dt", f"{steps:.3g} periods; the limit is {MAX_PERIODS:,} "
+                                   "(memory and run time grow with it)")
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise SpecError("time.dt", f"the horizon {horizon} is not a whole number of periods "
                                    f"of {dt} s")
