@@ -427,3 +427,15 @@ def test_item9_truncated_harness_is_rebuilt(spec, tmp_path):
     assert proc.returncode == 0, proc.stderr
     assert "building the C harness" in proc.stderr
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_item12_c_harness_reports_a_full_disk(tmp_path):
+    """The harness writes the CSV to stdout; a write error (here /dev/full) is exit 2 with
+    the reason, never exit 0 with a short file."""
+    from tfcbf_gen import api, c_harness
+    from tfcbf_gen.spec import parse_spec
+    design = api.build(parse_spec(SMALL))
+    exe = c_harness.build_harness(design, api.deltas(design))
+    with open("/dev/full", "wb") as full:
+        proc = subprocess.run([str(exe), "-"], stdout=full, stderr=subprocess.PIPE, text=True)
+    assert proc.returncode == 2 and "No space left on device" in proc.stderr
