@@ -259,11 +259,15 @@ def barrier_tops(design: Design, ab: AgentBarrier) -> list[tuple[float, float, f
     n = spec.analysis.rho_grid
     x = np.zeros(ab.nbar)
     tops = []
-    for t in (np.arange(n) + 0.5) * ab.switching[-1] / n:
+    from .sim import _Progress
+    bar = _Progress(n, f"{ab.agent.name}: max H over the domain")
+    for i, t in enumerate((np.arange(n) + 0.5) * ab.switching[-1] / n):
+        bar.update(i)
         _, x, ok = maximise(H_sym, xs, lo, hi, x, p=ca.vertcat(t_sym, mask_sym),
                             pval=np.concatenate([[t], ab.mask(float(t))]))
         Hmax, _, _, dHdt = ab.evaluate(x, float(t)) if ok else (math.nan,) * 4
         tops.append((float(t), Hmax, dHdt))
+    bar.close()
     return tops
 
 
