@@ -337,3 +337,14 @@ def test_item13_simulations_show_progress_on_a_terminal(monkeypatch, capsys):
     api.simulate(design, delta={"a": 0.1}, progress="delta estimate, run 1")
     err = capsys.readouterr().err
     assert "delta estimate, run 1 [" in err and "100%" in err
+
+
+@pytest.mark.parametrize("old, new, where", [
+    ("x0 = [0.0, 0.0]", "x0 = [1e300, 0.0]", "agents[0].x0[0]"),
+    ("u_max = 2.0", "u_max = 1e300", "agents[0].u_max[0]"),
+])
+def test_item10_huge_states_and_bounds_are_refused(old, new, where):
+    """x0 = 1e300 passed check and then overflowed rho(H) at t = 0."""
+    with pytest.raises(SpecError, match="exceeds the magnitude 1e\\+09") as info:
+        parse_spec(one().replace(old, new))
+    assert info.value.location.path == where

@@ -40,6 +40,18 @@ RANGES = {
 }
 
 
+MAX_MAGNITUDE = 1e9  # |x0|, |domain|, finite |u_min|, |u_max|: keeps h(x0) and H finite
+
+
+def bounded(values: tuple[float, ...], where: str) -> tuple[float, ...]:
+    """``values`` if every finite one has magnitude at most MAX_MAGNITUDE."""
+    for i, x in enumerate(values):
+        if math.isfinite(x) and abs(x) > MAX_MAGNITUDE:
+            raise SpecError(f"{where}[{i}]", f"{x!r} exceeds the magnitude {MAX_MAGNITUDE:g} the "
+                                             "tool accepts (README, Parameter limits)")
+    return values
+
+
 def in_range(x: float, key: str, where: str) -> float:
     """``x`` if it lies in RANGES[key] (bounds as the checks before it left them)."""
     lo, hi = RANGES[key]
@@ -353,8 +365,9 @@ def _analysis(t: dict) -> Analysis:
         check_keys(d, "analysis.domain", {"lower", "upper"})
         if "lower" not in d or "upper" not in d:
             raise SpecError("analysis.domain", "needs both 'lower' and 'upper'")
-        lo = numbers(d["lower"], "analysis.domain.lower")
-        hi = numbers(d["upper"], "analysis.domain.upper", len(lo))
+        lo = bounded(numbers(d["lower"], "analysis.domain.lower"), "analysis.domain.lower")
+        hi = bounded(numbers(d["upper"], "analysis.domain.upper", len(lo)),
+                     "analysis.domain.upper")
         for i, (l, h) in enumerate(zip(lo, hi)):
             if not l < h:
                 raise SpecError(f"analysis.domain.upper[{i}]", f"must exceed lower[{i}] = {l}")
@@ -416,7 +429,7 @@ def _agents(raw: list, constants, tuning: Tuning, barrier: BarrierOptions,
         where = f"agents[{i}]"
         if "x0" not in a:
             raise SpecError(f"{where}.x0", "missing: the initial state")
-        x0 = numbers(a["x0"], f"{where}.x0", model.n)
+        x0 = bounded(numbers(a["x0"], f"{where}.x0", model.n), f"{where}.x0")
         t = _tuning(a, where, tuning)
         if isinstance(t.input_weight, tuple) and len(t.input_weight) != model.m:
             raise SpecError(f"{where}.input_weight", f"expected {model.m} weights (one per "
@@ -446,8 +459,8 @@ def _bounds(a: dict, where: str, m: int) -> tuple[tuple[float, ...], tuple[float
             raise SpecError(f"{where}.u_max", f"a scalar u_max bounds |u_i| and must be > 0, "
                                               f"got {hi[0]!r}")
         lo = tuple(-x for x in hi)
-    lo = lo or (-math.inf,) * m
-    hi = hi or (math.inf,) * m
+    hi = bounded(hi, f"{where}.u_max") if hi else (math.inf,) * m
+    lo = bounded(lo, f"{where}.u_min") if lo else (-math.inf,) * m
     for i, (l, h) in enumerate(zip(lo, hi)):
         if l > h:
             raise SpecError(f"{where}.u_max", f"u_max[{i}] = {h} is below u_min[{i}] = {l}")
