@@ -33,6 +33,7 @@ import contextlib
 import ctypes
 import difflib
 import errno
+import glob
 import hashlib
 import json
 import os
@@ -134,7 +135,8 @@ def _remove_generated(root: Path) -> list[str]:
 def target_lock(target: Path) -> Iterator[None]:
     """Hold an exclusive ``flock`` for ``target`` (absolute path) while the body runs."""
     import fcntl
-    key = hashlib.sha256(os.fsencode(target)).hexdigest()[:32]
+    real = Path(os.path.realpath(target.parent)) / target.name  # one lock per folder
+    key = hashlib.sha256(os.fsencode(real)).hexdigest()[:32]
     try:
         folder = cache_root() / "locks"
         folder.mkdir(parents=True, exist_ok=True)
@@ -157,12 +159,13 @@ def target_lock(target: Path) -> Iterator[None]:
 def _recover(target: Path) -> None:
     """Undo or clean what an interrupted run on ``target`` left beside it."""
     parent = target.parent
-    olds = sorted(parent.glob(f".{target.name}.old-*"), key=lambda p: p.stat().st_mtime)
+    stem = glob.escape(f".{target.name}")
+    olds = sorted(parent.glob(f"{stem}.old-*"), key=lambda p: p.stat().st_mtime)
     if not os.path.lexists(target) and olds:
         os.rename(olds[-1], target)
         _note(f"restored {target} from {olds[-1].name}, left by an interrupted run")
         olds = olds[:-1]
-    for p in parent.glob(f".{target.name}.new-*"):
+    for p in parent.glob(f"{stem}.new-*"):
         shutil.rmtree(p, ignore_errors=True)
         _note(f"removed {p.name}, a partial folder left by an interrupted run")
     for p in olds:
