@@ -297,7 +297,8 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
                             "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
     t, mask = ca.SX.sym("t"), ca.SX.sym("mask", p)
     # a masked term is the constant BIG, not h + BIG: no h, however large, overrides the mask
-    bt = [ca.if_else(mask[j] > 0.5, h - d.gamma(t), BIG) for j, (h, d) in enumerate(zip(hs, designs))]
+    bt = [ca.if_else(mask[j] > 0.5, h - d.gamma(t), BIG)
+          for j, (h, d) in enumerate(zip(hs, designs))]
     btv = ca.vertcat(*bt)
     m = ca.mmin(btv)
     eta = agent.tuning.eta

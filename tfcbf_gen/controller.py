@@ -107,6 +107,7 @@ class Controller:
         except QPError as exc:  # the inputs were finite: a non-finite value is an overflow
             if exc.status != STATUS_ERR_NONFINITE:
                 raise
-            raise QPError(f"agent {b.agent.name} at t = {t}: {STATUS_MESSAGES[STATUS_ERR_OVERFLOW]}"
-                          f" (H = {H!r}, c = {c!r})", STATUS_ERR_OVERFLOW) from None
+            what = STATUS_MESSAGES[STATUS_ERR_OVERFLOW]
+            raise QPError(f"agent {b.agent.name} at t = {t}: {what} (H = {H!r}, c = {c!r})",
+                          STATUS_ERR_OVERFLOW) from None
         return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), H, dbar, STATUS_OK)

@@ -81,3 +81,38 @@ def identifier(v: Any, where: str, what: str) -> str:
     if s in RESERVED or s in C_KEYWORDS:
         raise SpecError(where, f"{what} {s!r} is a reserved word")
     return s
+
+
+# Accepted ranges of the real parameters (README "Parameter limits").  They keep every
+# intermediate of the barrier (gamma_0 = fraction r_j, rho(H) ~ |H|^(1 + 1/mu)) and of the
+# QP (1/p, a_i^2/q_i, c p) many orders of magnitude inside double precision for barrier
+# values up to the sup-h limit (1e9, barrier.SUP_H_LIMIT), so that every spec that passes
+# `check` also simulates and generates.
+RANGES = {
+    "alpha": (0.0, 1e6), "beta": (0.0, 1e6), "eta": (1e-3, 1e6), "c_tilde": (0.0, 1e6),
+    "delta": (0.0, 1e9), "slack_weight": (1e-6, 1e12), "input_weight": (1e-6, 1e6),
+    "gamma0_fraction": (-1e3, 1.0), "lindemann_margin": (0.0, 1e6), "decay_factor": (1.0, 1e3),
+    "r_des": (0.0, 1e6), "smoothing": (1e-12, 1.0), "eventually_time": (0.0, 1e9),
+    "gain": (0.0, 1e3), "sigma": (1e-3, 1e3),
+}
+
+
+MAX_MAGNITUDE = 1e9  # |x0|, |domain|, finite |u_min|, |u_max|: keeps h(x0) and H finite
+
+
+def bounded(values: tuple[float, ...], where: str) -> tuple[float, ...]:
+    """``values`` if every finite one has magnitude at most MAX_MAGNITUDE."""
+    for i, x in enumerate(values):
+        if math.isfinite(x) and abs(x) > MAX_MAGNITUDE:
+            raise SpecError(f"{where}[{i}]", f"{x!r} exceeds the magnitude {MAX_MAGNITUDE:g} the "
+                                             "tool accepts (README, Parameter limits)")
+    return values
+
+
+def in_range(x: float, key: str, where: str) -> float:
+    """``x`` if it lies in RANGES[key] (bounds as the checks before it left them)."""
+    lo, hi = RANGES[key]
+    if not lo <= x <= hi:
+        raise SpecError(where, f"{x!r} is outside the accepted range [{lo:g}, {hi:g}] of "
+                               f"{key} (README, Parameter limits)")
+    return x

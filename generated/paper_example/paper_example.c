@@ -46,6 +46,7 @@ int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     const tfcbf_real *arg[3];
     tfcbf_real *res[4];
     int i;
+    int status;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
@@ -88,9 +89,9 @@ int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (paper_example_r1_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    i = tfcbf_step_qp(&paper_example_r1_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    status = tfcbf_step_qp(&paper_example_r1_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
     /* every input was finite: a non-finite value further on is an overflow */
-    return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
+    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }
 
 /* ---- agent r2 ------------------------------------------------------------------- */
@@ -132,6 +133,7 @@ int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     const tfcbf_real *arg[3];
     tfcbf_real *res[4];
     int i;
+    int status;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
@@ -174,9 +176,9 @@ int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (paper_example_r2_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    i = tfcbf_step_qp(&paper_example_r2_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    status = tfcbf_step_qp(&paper_example_r2_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
     /* every input was finite: a non-finite value further on is an overflow */
-    return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
+    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }
 
 /* ---- agent r3 ------------------------------------------------------------------- */
@@ -218,6 +220,7 @@ int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     const tfcbf_real *arg[3];
     tfcbf_real *res[4];
     int i;
+    int status;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
@@ -260,8 +263,8 @@ int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (paper_example_r3_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
-    i = tfcbf_step_qp(&paper_example_r3_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
+    status = tfcbf_step_qp(&paper_example_r3_config, *H, dH_dx, dH_dt, f, g, work, u, eps);
     /* every input was finite: a non-finite value further on is an overflow */
-    return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
+    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }
 

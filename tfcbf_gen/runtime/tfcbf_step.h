@@ -26,7 +26,7 @@
  *   TFCBF_ERR_EVAL       a CasADi function failed;
  *   TFCBF_OK             u, eps solve the QP (tfcbf_qp.h), H is the barrier value.
  * A discharged term cannot influence H, however large its h: it enters the smooth minimum
- * as the constant TFCBF's BIG (1e20), not as h + BIG (tfcbf_gen/barrier.py).
+ * as the constant 1e20 (BIG in tfcbf_gen/barrier.py), not as h + 1e20.
  */
 #ifndef TFCBF_STEP_H
 #define TFCBF_STEP_H
