@@ -36,6 +36,9 @@ extern "C" {
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_f6 CASADI_PREFIX(f6)
+#define casadi_f7 CASADI_PREFIX(f7)
+#define casadi_f8 CASADI_PREFIX(f8)
 #define casadi_fmin CASADI_PREFIX(fmin)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
@@ -520,8 +523,443 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r1_dyn_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* paper_example_04_r2_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
+/* paper_example_04_r1_curv:(xbar[9],t,mask[3])->(L) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=5.0000000000000000e-01;
+  a01=arg[2]? arg[2][1] : 0;
+  a01=(a00<a01);
+  a02=-5.;
+  a03=7.7000000000000002e+00;
+  a04=arg[0]? arg[0][0] : 0;
+  a05=arg[0]? arg[0][6] : 0;
+  a05=(a04-a05);
+  a06=casadi_sq(a05);
+  a07=arg[0]? arg[0][1] : 0;
+  a08=-8.0000000000000004e-01;
+  a08=(a07+a08);
+  a09=arg[0]? arg[0][7] : 0;
+  a08=(a08-a09);
+  a09=casadi_sq(a08);
+  a06=(a06+a09);
+  a09=1.0000000000000001e-09;
+  a06=(a06+a09);
+  a06=sqrt(a06);
+  a03=(a03-a06);
+  a10=-1.1549952565835097e+01;
+  a11=-4.6141716124060608e-02;
+  a12=arg[1]? arg[1][0] : 0;
+  a11=(a11*a12);
+  a11=exp(a11);
+  a10=(a10*a11);
+  a11=3.8499841886116992e+00;
+  a10=(a10+a11);
+  a03=(a03-a10);
+  a03=(a01?a03:0);
+  a10=(!a01);
+  a11=1.0000000000000000e+20;
+  a10=(a10?a11:0);
+  a03=(a03+a10);
+  a10=arg[2]? arg[2][0] : 0;
+  a10=(a00<a10);
+  a13=2.;
+  a14=8.0000000000000004e-01;
+  a14=(a04+a14);
+  a15=arg[0]? arg[0][3] : 0;
+  a14=(a14-a15);
+  a15=casadi_sq(a14);
+  a16=arg[0]? arg[0][4] : 0;
+  a16=(a07-a16);
+  a17=casadi_sq(a16);
+  a15=(a15+a17);
+  a15=(a15+a09);
+  a15=sqrt(a15);
+  a17=(a13-a15);
+  a18=-2.9999525658350974e+00;
+  a19=-7.6902860206767690e-02;
+  a19=(a19*a12);
+  a19=exp(a19);
+  a19=(a18*a19);
+  a20=9.9998418861169913e-01;
+  a19=(a19+a20);
+  a17=(a17-a19);
+  a17=(a10?a17:0);
+  a19=(!a10);
+  a19=(a19?a11:0);
+  a17=(a17+a19);
+  a19=casadi_fmin(a17,a03);
+  a21=arg[2]? arg[2][2] : 0;
+  a00=(a00<a21);
+  a21=-1.2000000000000000e+00;
+  a04=(a04-a21);
+  a21=casadi_sq(a04);
+  a22=1.2000000000000000e+00;
+  a07=(a07-a22);
+  a22=casadi_sq(a07);
+  a21=(a21+a22);
+  a21=(a21+a09);
+  a21=sqrt(a21);
+  a13=(a13-a21);
+  a09=-1.6479184330021650e-02;
+  a09=(a09*a12);
+  a09=exp(a09);
+  a18=(a18*a09);
+  a18=(a18+a20);
+  a13=(a13-a18);
+  a13=(a00?a13:0);
+  a18=(!a00);
+  a18=(a18?a11:0);
+  a13=(a13+a18);
+  a18=casadi_fmin(a19,a13);
+  a11=(a03-a18);
+  a11=(a02*a11);
+  a11=exp(a11);
+  a20=-2.0000000000000001e-01;
+  a09=(a17-a18);
+  a09=(a02*a09);
+  a09=exp(a09);
+  a12=(a09+a11);
+  a18=(a13-a18);
+  a18=(a02*a18);
+  a18=exp(a18);
+  a12=(a12+a18);
+  a20=(a20/a12);
+  a22=(a11*a20);
+  a22=(a02*a22);
+  a23=(a03<=a17);
+  a24=(a17<=a03);
+  a25=(a24+a23);
+  a23=(a23/a25);
+  a26=(a19<=a13);
+  a27=(a13<=a19);
+  a28=(a26+a27);
+  a26=(a26/a28);
+  a29=1.;
+  a30=(a18*a20);
+  a30=(a02*a30);
+  a29=(a29-a30);
+  a29=(a29-a22);
+  a31=(a09*a20);
+  a31=(a02*a31);
+  a29=(a29-a31);
+  a32=(a26*a29);
+  a33=(a23*a32);
+  a22=(a22+a33);
+  a33=(2.*a06);
+  a22=(a22/a33);
+  a34=(-a22);
+  a34=(2.*a34);
+  a35=(2.*a05);
+  a33=(a22/a33);
+  a36=(2.*a05);
+  a36=(a33*a36);
+  a36=(2.*a36);
+  a05=(a05/a06);
+  a37=(-a05);
+  a37=(a01?a37:0);
+  a24=(a24/a25);
+  a25=(a14/a15);
+  a38=(a24*a25);
+  a38=(-a38);
+  a38=(a10?a38:0);
+  a05=(a23*a05);
+  a05=(-a05);
+  a05=(a01?a05:0);
+  a38=(a38+a05);
+  a38=(a26*a38);
+  a27=(a27/a28);
+  a28=(a04/a21);
+  a05=(a27*a28);
+  a05=(-a05);
+  a05=(a00?a05:0);
+  a38=(a38+a05);
+  a37=(a37-a38);
+  a37=(a02*a37);
+  a05=(a20*a37);
+  a12=(a20/a12);
+  a25=(-a25);
+  a25=(a10?a25:0);
+  a25=(a25-a38);
+  a25=(a02*a25);
+  a39=(a09*a25);
+  a37=(a11*a37);
+  a39=(a39+a37);
+  a28=(-a28);
+  a28=(a00?a28:0);
+  a28=(a28-a38);
+  a28=(a02*a28);
+  a38=(a18*a28);
+  a39=(a39+a38);
+  a39=(a12*a39);
+  a05=(a05-a39);
+  a05=(a11*a05);
+  a05=(a02*a05);
+  a38=(a03<=a17);
+  a17=(a17<=a03);
+  a03=(a17+a38);
+  a38=(a38/a03);
+  a37=(a19<=a13);
+  a13=(a13<=a19);
+  a19=(a37+a13);
+  a37=(a37/a19);
+  a25=(a20*a25);
+  a25=(a25-a39);
+  a25=(a09*a25);
+  a25=(a02*a25);
+  a40=(a05+a25);
+  a28=(a20*a28);
+  a28=(a28-a39);
+  a28=(a18*a28);
+  a28=(a02*a28);
+  a40=(a40+a28);
+  a39=(a37*a40);
+  a41=(a38*a39);
+  a05=(a05-a41);
+  a36=(a36-a05);
+  a05=(2.*a06);
+  a36=(a36/a05);
+  a41=(a35*a36);
+  a34=(a34+a41);
+  a34=(a01?a34:0);
+  a32=(a24*a32);
+  a31=(a31+a32);
+  a32=(2.*a15);
+  a31=(a31/a32);
+  a41=(-a31);
+  a41=(2.*a41);
+  a42=(2.*a14);
+  a32=(a31/a32);
+  a14=(2.*a14);
+  a14=(a32*a14);
+  a14=(2.*a14);
+  a17=(a17/a03);
+  a39=(a17*a39);
+  a25=(a25-a39);
+  a14=(a14-a25);
+  a25=(2.*a15);
+  a14=(a14/a25);
+  a39=(a42*a14);
+  a41=(a41+a39);
+  a41=(a10?a41:0);
+  a34=(a34+a41);
+  a41=(2.*a04);
+  a29=(a27*a29);
+  a30=(a30+a29);
+  a29=(2.*a21);
+  a30=(a30/a29);
+  a29=(a30/a29);
+  a04=(2.*a04);
+  a04=(a29*a04);
+  a04=(2.*a04);
+  a13=(a13/a19);
+  a40=(a13*a40);
+  a28=(a28-a40);
+  a04=(a04-a28);
+  a28=(2.*a21);
+  a04=(a04/a28);
+  a40=(a41*a04);
+  a19=(-a30);
+  a19=(2.*a19);
+  a40=(a40+a19);
+  a40=(a00?a40:0);
+  a34=(a34+a40);
+  a34=casadi_sq(a34);
+  a40=(2.*a08);
+  a33=(a33*a40);
+  a33=(2.*a33);
+  a06=(a08/a06);
+  a40=(-a06);
+  a40=(a01?a40:0);
+  a15=(a16/a15);
+  a24=(a24*a15);
+  a24=(-a24);
+  a24=(a10?a24:0);
+  a23=(a23*a06);
+  a23=(-a23);
+  a23=(a01?a23:0);
+  a24=(a24+a23);
+  a26=(a26*a24);
+  a21=(a07/a21);
+  a27=(a27*a21);
+  a27=(-a27);
+  a27=(a00?a27:0);
+  a26=(a26+a27);
+  a40=(a40-a26);
+  a40=(a02*a40);
+  a27=(a20*a40);
+  a15=(-a15);
+  a15=(a10?a15:0);
+  a15=(a15-a26);
+  a15=(a02*a15);
+  a24=(a09*a15);
+  a40=(a11*a40);
+  a24=(a24+a40);
+  a21=(-a21);
+  a21=(a00?a21:0);
+  a21=(a21-a26);
+  a21=(a02*a21);
+  a26=(a18*a21);
+  a24=(a24+a26);
+  a12=(a12*a24);
+  a27=(a27-a12);
+  a11=(a11*a27);
+  a11=(a02*a11);
+  a15=(a20*a15);
+  a15=(a15-a12);
+  a09=(a09*a15);
+  a09=(a02*a09);
+  a15=(a11+a09);
+  a20=(a20*a21);
+  a20=(a20-a12);
+  a18=(a18*a20);
+  a02=(a02*a18);
+  a15=(a15+a02);
+  a37=(a37*a15);
+  a38=(a38*a37);
+  a11=(a11-a38);
+  a33=(a33-a11);
+  a33=(a33/a05);
+  a35=(a35*a33);
+  a35=(a01?a35:0);
+  a05=(2.*a16);
+  a32=(a32*a05);
+  a32=(2.*a32);
+  a17=(a17*a37);
+  a09=(a09-a17);
+  a32=(a32-a09);
+  a32=(a32/a25);
+  a42=(a42*a32);
+  a42=(a10?a42:0);
+  a35=(a35+a42);
+  a42=(2.*a07);
+  a29=(a29*a42);
+  a29=(2.*a29);
+  a13=(a13*a15);
+  a02=(a02-a13);
+  a29=(a29-a02);
+  a29=(a29/a28);
+  a41=(a41*a29);
+  a41=(a00?a41:0);
+  a35=(a35+a41);
+  a35=casadi_sq(a35);
+  a34=(a34+a35);
+  a08=(2.*a08);
+  a36=(a08*a36);
+  a36=(a01?a36:0);
+  a16=(2.*a16);
+  a14=(a16*a14);
+  a14=(a10?a14:0);
+  a36=(a36+a14);
+  a07=(2.*a07);
+  a04=(a07*a04);
+  a04=(a00?a04:0);
+  a36=(a36+a04);
+  a36=casadi_sq(a36);
+  a34=(a34+a36);
+  a22=(-a22);
+  a22=(2.*a22);
+  a08=(a08*a33);
+  a22=(a22+a08);
+  a01=(a01?a22:0);
+  a31=(-a31);
+  a31=(2.*a31);
+  a16=(a16*a32);
+  a31=(a31+a16);
+  a10=(a10?a31:0);
+  a01=(a01+a10);
+  a30=(-a30);
+  a30=(2.*a30);
+  a07=(a07*a29);
+  a30=(a30+a07);
+  a00=(a00?a30:0);
+  a01=(a01+a00);
+  a01=casadi_sq(a01);
+  a34=(a34+a01);
+  a34=sqrt(a34);
+  if (res[0]!=0) res[0][0]=a34;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r1_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f2(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r1_curv_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r1_curv_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r1_curv_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r1_curv_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r1_curv_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r1_curv_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real paper_example_04_r1_curv_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r1_curv_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xbar";
+    case 1: return "t";
+    case 2: return "mask";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r1_curv_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "L";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r1_curv_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r1_curv_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r1_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r1_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_example_04_r2_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
+static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
@@ -760,7 +1198,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r2_barrier(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f2(arg, res, iw, w, mem);
+  return casadi_f3(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r2_barrier_checkout(void) {
@@ -841,7 +1279,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r2_barrier_work_bytes(casadi_int *sz_a
 }
 
 /* paper_example_04_r2_dyn:(x[3])->(f[3],g[3x3]) */
-static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
@@ -885,7 +1323,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r2_dyn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f3(arg, res, iw, w, mem);
+  return casadi_f4(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r2_dyn_checkout(void) {
@@ -957,8 +1395,444 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r2_dyn_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
+/* paper_example_04_r2_curv:(xbar[9],t,mask[3])->(L) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=5.0000000000000000e-01;
+  a01=arg[2]? arg[2][1] : 0;
+  a01=(a00<a01);
+  a02=-5.;
+  a03=4.;
+  a04=arg[0]? arg[0][3] : 0;
+  a05=1.2000000000000000e+00;
+  a06=(a04-a05);
+  a07=casadi_sq(a06);
+  a08=arg[0]? arg[0][4] : 0;
+  a05=(a08-a05);
+  a09=casadi_sq(a05);
+  a07=(a07+a09);
+  a09=1.0000000000000001e-09;
+  a07=(a07+a09);
+  a07=sqrt(a07);
+  a03=(a03-a07);
+  a10=-5.9999525658350974e+00;
+  a11=-3.5493627787738936e-02;
+  a12=arg[1]? arg[1][0] : 0;
+  a11=(a11*a12);
+  a11=exp(a11);
+  a10=(a10*a11);
+  a11=1.9999841886116991e+00;
+  a10=(a10+a11);
+  a03=(a03-a10);
+  a03=(a01?a03:0);
+  a10=(!a01);
+  a11=1.0000000000000000e+20;
+  a10=(a10?a11:0);
+  a03=(a03+a10);
+  a10=arg[2]? arg[2][0] : 0;
+  a10=(a00<a10);
+  a13=2.;
+  a14=8.0000000000000004e-01;
+  a15=(a04-a14);
+  a16=arg[0]? arg[0][0] : 0;
+  a15=(a15-a16);
+  a16=casadi_sq(a15);
+  a17=arg[0]? arg[0][1] : 0;
+  a17=(a08-a17);
+  a18=casadi_sq(a17);
+  a16=(a16+a18);
+  a16=(a16+a09);
+  a16=sqrt(a16);
+  a13=(a13-a16);
+  a18=-2.9999525658350974e+00;
+  a19=-7.6902860206767690e-02;
+  a19=(a19*a12);
+  a19=exp(a19);
+  a18=(a18*a19);
+  a19=9.9998418861169913e-01;
+  a18=(a18+a19);
+  a13=(a13-a18);
+  a13=(a10?a13:0);
+  a18=(!a10);
+  a18=(a18?a11:0);
+  a13=(a13+a18);
+  a18=casadi_fmin(a13,a03);
+  a19=arg[2]? arg[2][2] : 0;
+  a00=(a00<a19);
+  a19=5.;
+  a04=(a04+a14);
+  a14=arg[0]? arg[0][6] : 0;
+  a04=(a04-a14);
+  a14=casadi_sq(a04);
+  a20=arg[0]? arg[0][7] : 0;
+  a08=(a08-a20);
+  a20=casadi_sq(a08);
+  a14=(a14+a20);
+  a14=(a14+a09);
+  a14=sqrt(a14);
+  a19=(a19-a14);
+  a09=-7.4999525658350974e+00;
+  a20=-1.6479184330021650e-02;
+  a20=(a20*a12);
+  a20=exp(a20);
+  a09=(a09*a20);
+  a20=2.4999841886116991e+00;
+  a09=(a09+a20);
+  a19=(a19-a09);
+  a19=(a00?a19:0);
+  a09=(!a00);
+  a09=(a09?a11:0);
+  a19=(a19+a09);
+  a09=casadi_fmin(a18,a19);
+  a11=(a03-a09);
+  a11=(a02*a11);
+  a11=exp(a11);
+  a20=-2.0000000000000001e-01;
+  a12=(a13-a09);
+  a12=(a02*a12);
+  a12=exp(a12);
+  a21=(a12+a11);
+  a09=(a19-a09);
+  a09=(a02*a09);
+  a09=exp(a09);
+  a21=(a21+a09);
+  a20=(a20/a21);
+  a22=(a11*a20);
+  a22=(a02*a22);
+  a23=(a03<=a13);
+  a24=(a13<=a03);
+  a25=(a24+a23);
+  a23=(a23/a25);
+  a26=(a18<=a19);
+  a27=(a19<=a18);
+  a28=(a26+a27);
+  a26=(a26/a28);
+  a29=1.;
+  a30=(a09*a20);
+  a30=(a02*a30);
+  a29=(a29-a30);
+  a29=(a29-a22);
+  a31=(a12*a20);
+  a31=(a02*a31);
+  a29=(a29-a31);
+  a32=(a26*a29);
+  a33=(a23*a32);
+  a22=(a22+a33);
+  a33=(2.*a07);
+  a22=(a22/a33);
+  a34=(-a22);
+  a34=(2.*a34);
+  a35=(2.*a06);
+  a33=(a22/a33);
+  a36=(2.*a06);
+  a36=(a33*a36);
+  a36=(2.*a36);
+  a06=(a06/a07);
+  a37=(-a06);
+  a37=(a01?a37:0);
+  a24=(a24/a25);
+  a25=(a15/a16);
+  a38=(a24*a25);
+  a38=(-a38);
+  a38=(a10?a38:0);
+  a06=(a23*a06);
+  a06=(-a06);
+  a06=(a01?a06:0);
+  a38=(a38+a06);
+  a38=(a26*a38);
+  a27=(a27/a28);
+  a28=(a04/a14);
+  a06=(a27*a28);
+  a06=(-a06);
+  a06=(a00?a06:0);
+  a38=(a38+a06);
+  a37=(a37-a38);
+  a37=(a02*a37);
+  a06=(a20*a37);
+  a21=(a20/a21);
+  a25=(-a25);
+  a25=(a10?a25:0);
+  a25=(a25-a38);
+  a25=(a02*a25);
+  a39=(a12*a25);
+  a37=(a11*a37);
+  a39=(a39+a37);
+  a28=(-a28);
+  a28=(a00?a28:0);
+  a28=(a28-a38);
+  a28=(a02*a28);
+  a38=(a09*a28);
+  a39=(a39+a38);
+  a39=(a21*a39);
+  a06=(a06-a39);
+  a06=(a11*a06);
+  a06=(a02*a06);
+  a38=(a03<=a13);
+  a13=(a13<=a03);
+  a03=(a13+a38);
+  a38=(a38/a03);
+  a37=(a18<=a19);
+  a19=(a19<=a18);
+  a18=(a37+a19);
+  a37=(a37/a18);
+  a25=(a20*a25);
+  a25=(a25-a39);
+  a25=(a12*a25);
+  a25=(a02*a25);
+  a40=(a06+a25);
+  a28=(a20*a28);
+  a28=(a28-a39);
+  a28=(a09*a28);
+  a28=(a02*a28);
+  a40=(a40+a28);
+  a39=(a37*a40);
+  a41=(a38*a39);
+  a06=(a06-a41);
+  a36=(a36-a06);
+  a06=(2.*a07);
+  a36=(a36/a06);
+  a41=(a35*a36);
+  a34=(a34+a41);
+  a34=(a01?a34:0);
+  a32=(a24*a32);
+  a31=(a31+a32);
+  a32=(2.*a16);
+  a31=(a31/a32);
+  a41=(-a31);
+  a41=(2.*a41);
+  a42=(2.*a15);
+  a32=(a31/a32);
+  a15=(2.*a15);
+  a15=(a32*a15);
+  a15=(2.*a15);
+  a13=(a13/a03);
+  a39=(a13*a39);
+  a25=(a25-a39);
+  a15=(a15-a25);
+  a25=(2.*a16);
+  a15=(a15/a25);
+  a39=(a42*a15);
+  a41=(a41+a39);
+  a41=(a10?a41:0);
+  a34=(a34+a41);
+  a41=(2.*a04);
+  a29=(a27*a29);
+  a30=(a30+a29);
+  a29=(2.*a14);
+  a30=(a30/a29);
+  a29=(a30/a29);
+  a04=(2.*a04);
+  a04=(a29*a04);
+  a04=(2.*a04);
+  a19=(a19/a18);
+  a40=(a19*a40);
+  a28=(a28-a40);
+  a04=(a04-a28);
+  a28=(2.*a14);
+  a04=(a04/a28);
+  a40=(a41*a04);
+  a18=(-a30);
+  a18=(2.*a18);
+  a40=(a40+a18);
+  a40=(a00?a40:0);
+  a34=(a34+a40);
+  a34=casadi_sq(a34);
+  a40=(2.*a05);
+  a33=(a33*a40);
+  a33=(2.*a33);
+  a07=(a05/a07);
+  a40=(-a07);
+  a40=(a01?a40:0);
+  a16=(a17/a16);
+  a24=(a24*a16);
+  a24=(-a24);
+  a24=(a10?a24:0);
+  a23=(a23*a07);
+  a23=(-a23);
+  a23=(a01?a23:0);
+  a24=(a24+a23);
+  a26=(a26*a24);
+  a14=(a08/a14);
+  a27=(a27*a14);
+  a27=(-a27);
+  a27=(a00?a27:0);
+  a26=(a26+a27);
+  a40=(a40-a26);
+  a40=(a02*a40);
+  a27=(a20*a40);
+  a16=(-a16);
+  a16=(a10?a16:0);
+  a16=(a16-a26);
+  a16=(a02*a16);
+  a24=(a12*a16);
+  a40=(a11*a40);
+  a24=(a24+a40);
+  a14=(-a14);
+  a14=(a00?a14:0);
+  a14=(a14-a26);
+  a14=(a02*a14);
+  a26=(a09*a14);
+  a24=(a24+a26);
+  a21=(a21*a24);
+  a27=(a27-a21);
+  a11=(a11*a27);
+  a11=(a02*a11);
+  a16=(a20*a16);
+  a16=(a16-a21);
+  a12=(a12*a16);
+  a12=(a02*a12);
+  a16=(a11+a12);
+  a20=(a20*a14);
+  a20=(a20-a21);
+  a09=(a09*a20);
+  a02=(a02*a09);
+  a16=(a16+a02);
+  a37=(a37*a16);
+  a38=(a38*a37);
+  a11=(a11-a38);
+  a33=(a33-a11);
+  a33=(a33/a06);
+  a35=(a35*a33);
+  a35=(a01?a35:0);
+  a06=(2.*a17);
+  a32=(a32*a06);
+  a32=(2.*a32);
+  a13=(a13*a37);
+  a12=(a12-a13);
+  a32=(a32-a12);
+  a32=(a32/a25);
+  a42=(a42*a32);
+  a42=(a10?a42:0);
+  a35=(a35+a42);
+  a42=(2.*a08);
+  a29=(a29*a42);
+  a29=(2.*a29);
+  a19=(a19*a16);
+  a02=(a02-a19);
+  a29=(a29-a02);
+  a29=(a29/a28);
+  a41=(a41*a29);
+  a41=(a00?a41:0);
+  a35=(a35+a41);
+  a35=casadi_sq(a35);
+  a34=(a34+a35);
+  a05=(2.*a05);
+  a36=(a05*a36);
+  a36=(a01?a36:0);
+  a17=(2.*a17);
+  a15=(a17*a15);
+  a15=(a10?a15:0);
+  a36=(a36+a15);
+  a08=(2.*a08);
+  a04=(a08*a04);
+  a04=(a00?a04:0);
+  a36=(a36+a04);
+  a36=casadi_sq(a36);
+  a34=(a34+a36);
+  a22=(-a22);
+  a22=(2.*a22);
+  a05=(a05*a33);
+  a22=(a22+a05);
+  a01=(a01?a22:0);
+  a31=(-a31);
+  a31=(2.*a31);
+  a17=(a17*a32);
+  a31=(a31+a17);
+  a10=(a10?a31:0);
+  a01=(a01+a10);
+  a30=(-a30);
+  a30=(2.*a30);
+  a08=(a08*a29);
+  a30=(a30+a08);
+  a00=(a00?a30:0);
+  a01=(a01+a00);
+  a01=casadi_sq(a01);
+  a34=(a34+a01);
+  a34=sqrt(a34);
+  if (res[0]!=0) res[0][0]=a34;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r2_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r2_curv_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r2_curv_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r2_curv_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r2_curv_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r2_curv_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r2_curv_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real paper_example_04_r2_curv_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r2_curv_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xbar";
+    case 1: return "t";
+    case 2: return "mask";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r2_curv_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "L";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r2_curv_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r2_curv_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r2_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r2_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
 /* paper_example_04_r3_barrier:(xbar[9],t,mask[3])->(H,dH_dx[3],dH_dxbar[9],dH_dt) */
-static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32;
@@ -1196,7 +2070,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_barrier(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f4(arg, res, iw, w, mem);
+  return casadi_f6(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_barrier_checkout(void) {
@@ -1277,7 +2151,7 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r3_barrier_work_bytes(casadi_int *sz_a
 }
 
 /* paper_example_04_r3_dyn:(x[3])->(f[3],g[3x3]) */
-static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
@@ -1321,7 +2195,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
-  return casadi_f5(arg, res, iw, w, mem);
+  return casadi_f7(arg, res, iw, w, mem);
 }
 
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn_checkout(void) {
@@ -1388,6 +2262,441 @@ CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn_work(casadi_int *sz_arg, casadi
 CASADI_SYMBOL_EXPORT int paper_example_04_r3_dyn_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 1*sizeof(const casadi_real*);
   if (sz_res) *sz_res = 2*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* paper_example_04_r3_curv:(xbar[9],t,mask[3])->(L) */
+static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
+  casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
+  casadi_real a36, a37, a38, a39, a40, a41, a42;
+  a00=5.0000000000000000e-01;
+  a01=arg[2]? arg[2][1] : 0;
+  a01=(a00<a01);
+  a02=-5.;
+  a03=5.;
+  a04=arg[0]? arg[0][6] : 0;
+  a05=1.2000000000000000e+00;
+  a05=(a04-a05);
+  a06=casadi_sq(a05);
+  a07=arg[0]? arg[0][7] : 0;
+  a08=-1.2000000000000000e+00;
+  a08=(a07-a08);
+  a09=casadi_sq(a08);
+  a06=(a06+a09);
+  a09=1.0000000000000001e-09;
+  a06=(a06+a09);
+  a06=sqrt(a06);
+  a10=(a03-a06);
+  a11=-7.4999525658350974e+00;
+  a12=-2.3070858062030304e-02;
+  a13=arg[1]? arg[1][0] : 0;
+  a12=(a12*a13);
+  a12=exp(a12);
+  a12=(a11*a12);
+  a14=2.4999841886116991e+00;
+  a12=(a12+a14);
+  a10=(a10-a12);
+  a10=(a01?a10:0);
+  a12=(!a01);
+  a15=1.0000000000000000e+20;
+  a12=(a12?a15:0);
+  a10=(a10+a12);
+  a12=arg[2]? arg[2][0] : 0;
+  a12=(a00<a12);
+  a16=7.7000000000000002e+00;
+  a17=arg[0]? arg[0][0] : 0;
+  a17=(a04-a17);
+  a18=casadi_sq(a17);
+  a19=-8.0000000000000004e-01;
+  a19=(a07-a19);
+  a20=arg[0]? arg[0][1] : 0;
+  a19=(a19-a20);
+  a20=casadi_sq(a19);
+  a18=(a18+a20);
+  a18=(a18+a09);
+  a18=sqrt(a18);
+  a16=(a16-a18);
+  a20=-1.1549952565835097e+01;
+  a21=-4.6141716124060608e-02;
+  a21=(a21*a13);
+  a21=exp(a21);
+  a20=(a20*a21);
+  a21=3.8499841886116992e+00;
+  a20=(a20+a21);
+  a16=(a16-a20);
+  a16=(a12?a16:0);
+  a20=(!a12);
+  a20=(a20?a15:0);
+  a16=(a16+a20);
+  a20=casadi_fmin(a16,a10);
+  a21=arg[2]? arg[2][2] : 0;
+  a00=(a00<a21);
+  a21=8.0000000000000004e-01;
+  a04=(a04-a21);
+  a21=arg[0]? arg[0][3] : 0;
+  a04=(a04-a21);
+  a21=casadi_sq(a04);
+  a22=arg[0]? arg[0][4] : 0;
+  a07=(a07-a22);
+  a22=casadi_sq(a07);
+  a21=(a21+a22);
+  a21=(a21+a09);
+  a21=sqrt(a21);
+  a03=(a03-a21);
+  a09=-1.6479184330021650e-02;
+  a09=(a09*a13);
+  a09=exp(a09);
+  a11=(a11*a09);
+  a11=(a11+a14);
+  a03=(a03-a11);
+  a03=(a00?a03:0);
+  a11=(!a00);
+  a11=(a11?a15:0);
+  a03=(a03+a11);
+  a11=casadi_fmin(a20,a03);
+  a15=(a10-a11);
+  a15=(a02*a15);
+  a15=exp(a15);
+  a14=-2.0000000000000001e-01;
+  a09=(a16-a11);
+  a09=(a02*a09);
+  a09=exp(a09);
+  a13=(a09+a15);
+  a11=(a03-a11);
+  a11=(a02*a11);
+  a11=exp(a11);
+  a13=(a13+a11);
+  a14=(a14/a13);
+  a22=(a15*a14);
+  a22=(a02*a22);
+  a23=(a10<=a16);
+  a24=(a16<=a10);
+  a25=(a24+a23);
+  a23=(a23/a25);
+  a26=(a20<=a03);
+  a27=(a03<=a20);
+  a28=(a26+a27);
+  a26=(a26/a28);
+  a29=1.;
+  a30=(a11*a14);
+  a30=(a02*a30);
+  a29=(a29-a30);
+  a29=(a29-a22);
+  a31=(a09*a14);
+  a31=(a02*a31);
+  a29=(a29-a31);
+  a32=(a26*a29);
+  a33=(a23*a32);
+  a22=(a22+a33);
+  a33=(2.*a06);
+  a22=(a22/a33);
+  a34=(-a22);
+  a34=(2.*a34);
+  a35=(2.*a05);
+  a33=(a22/a33);
+  a36=(2.*a05);
+  a36=(a33*a36);
+  a36=(2.*a36);
+  a05=(a05/a06);
+  a37=(-a05);
+  a37=(a01?a37:0);
+  a24=(a24/a25);
+  a25=(a17/a18);
+  a38=(a24*a25);
+  a38=(-a38);
+  a38=(a12?a38:0);
+  a05=(a23*a05);
+  a05=(-a05);
+  a05=(a01?a05:0);
+  a38=(a38+a05);
+  a38=(a26*a38);
+  a27=(a27/a28);
+  a28=(a04/a21);
+  a05=(a27*a28);
+  a05=(-a05);
+  a05=(a00?a05:0);
+  a38=(a38+a05);
+  a37=(a37-a38);
+  a37=(a02*a37);
+  a05=(a14*a37);
+  a13=(a14/a13);
+  a25=(-a25);
+  a25=(a12?a25:0);
+  a25=(a25-a38);
+  a25=(a02*a25);
+  a39=(a09*a25);
+  a37=(a15*a37);
+  a39=(a39+a37);
+  a28=(-a28);
+  a28=(a00?a28:0);
+  a28=(a28-a38);
+  a28=(a02*a28);
+  a38=(a11*a28);
+  a39=(a39+a38);
+  a39=(a13*a39);
+  a05=(a05-a39);
+  a05=(a15*a05);
+  a05=(a02*a05);
+  a38=(a10<=a16);
+  a16=(a16<=a10);
+  a10=(a16+a38);
+  a38=(a38/a10);
+  a37=(a20<=a03);
+  a03=(a03<=a20);
+  a20=(a37+a03);
+  a37=(a37/a20);
+  a25=(a14*a25);
+  a25=(a25-a39);
+  a25=(a09*a25);
+  a25=(a02*a25);
+  a40=(a05+a25);
+  a28=(a14*a28);
+  a28=(a28-a39);
+  a28=(a11*a28);
+  a28=(a02*a28);
+  a40=(a40+a28);
+  a39=(a37*a40);
+  a41=(a38*a39);
+  a05=(a05-a41);
+  a36=(a36-a05);
+  a05=(2.*a06);
+  a36=(a36/a05);
+  a41=(a35*a36);
+  a34=(a34+a41);
+  a34=(a01?a34:0);
+  a32=(a24*a32);
+  a31=(a31+a32);
+  a32=(2.*a18);
+  a31=(a31/a32);
+  a41=(-a31);
+  a41=(2.*a41);
+  a42=(2.*a17);
+  a32=(a31/a32);
+  a17=(2.*a17);
+  a17=(a32*a17);
+  a17=(2.*a17);
+  a16=(a16/a10);
+  a39=(a16*a39);
+  a25=(a25-a39);
+  a17=(a17-a25);
+  a25=(2.*a18);
+  a17=(a17/a25);
+  a39=(a42*a17);
+  a41=(a41+a39);
+  a41=(a12?a41:0);
+  a34=(a34+a41);
+  a41=(2.*a04);
+  a29=(a27*a29);
+  a30=(a30+a29);
+  a29=(2.*a21);
+  a30=(a30/a29);
+  a29=(a30/a29);
+  a04=(2.*a04);
+  a04=(a29*a04);
+  a04=(2.*a04);
+  a03=(a03/a20);
+  a40=(a03*a40);
+  a28=(a28-a40);
+  a04=(a04-a28);
+  a28=(2.*a21);
+  a04=(a04/a28);
+  a40=(a41*a04);
+  a20=(-a30);
+  a20=(2.*a20);
+  a40=(a40+a20);
+  a40=(a00?a40:0);
+  a34=(a34+a40);
+  a34=casadi_sq(a34);
+  a40=(2.*a08);
+  a33=(a33*a40);
+  a33=(2.*a33);
+  a06=(a08/a06);
+  a40=(-a06);
+  a40=(a01?a40:0);
+  a18=(a19/a18);
+  a24=(a24*a18);
+  a24=(-a24);
+  a24=(a12?a24:0);
+  a23=(a23*a06);
+  a23=(-a23);
+  a23=(a01?a23:0);
+  a24=(a24+a23);
+  a26=(a26*a24);
+  a21=(a07/a21);
+  a27=(a27*a21);
+  a27=(-a27);
+  a27=(a00?a27:0);
+  a26=(a26+a27);
+  a40=(a40-a26);
+  a40=(a02*a40);
+  a27=(a14*a40);
+  a18=(-a18);
+  a18=(a12?a18:0);
+  a18=(a18-a26);
+  a18=(a02*a18);
+  a24=(a09*a18);
+  a40=(a15*a40);
+  a24=(a24+a40);
+  a21=(-a21);
+  a21=(a00?a21:0);
+  a21=(a21-a26);
+  a21=(a02*a21);
+  a26=(a11*a21);
+  a24=(a24+a26);
+  a13=(a13*a24);
+  a27=(a27-a13);
+  a15=(a15*a27);
+  a15=(a02*a15);
+  a18=(a14*a18);
+  a18=(a18-a13);
+  a09=(a09*a18);
+  a09=(a02*a09);
+  a18=(a15+a09);
+  a14=(a14*a21);
+  a14=(a14-a13);
+  a11=(a11*a14);
+  a02=(a02*a11);
+  a18=(a18+a02);
+  a37=(a37*a18);
+  a38=(a38*a37);
+  a15=(a15-a38);
+  a33=(a33-a15);
+  a33=(a33/a05);
+  a35=(a35*a33);
+  a35=(a01?a35:0);
+  a05=(2.*a19);
+  a32=(a32*a05);
+  a32=(2.*a32);
+  a16=(a16*a37);
+  a09=(a09-a16);
+  a32=(a32-a09);
+  a32=(a32/a25);
+  a42=(a42*a32);
+  a42=(a12?a42:0);
+  a35=(a35+a42);
+  a42=(2.*a07);
+  a29=(a29*a42);
+  a29=(2.*a29);
+  a03=(a03*a18);
+  a02=(a02-a03);
+  a29=(a29-a02);
+  a29=(a29/a28);
+  a41=(a41*a29);
+  a41=(a00?a41:0);
+  a35=(a35+a41);
+  a35=casadi_sq(a35);
+  a34=(a34+a35);
+  a08=(2.*a08);
+  a36=(a08*a36);
+  a36=(a01?a36:0);
+  a19=(2.*a19);
+  a17=(a19*a17);
+  a17=(a12?a17:0);
+  a36=(a36+a17);
+  a07=(2.*a07);
+  a04=(a07*a04);
+  a04=(a00?a04:0);
+  a36=(a36+a04);
+  a36=casadi_sq(a36);
+  a34=(a34+a36);
+  a22=(-a22);
+  a22=(2.*a22);
+  a08=(a08*a33);
+  a22=(a22+a08);
+  a01=(a01?a22:0);
+  a31=(-a31);
+  a31=(2.*a31);
+  a19=(a19*a32);
+  a31=(a31+a19);
+  a12=(a12?a31:0);
+  a01=(a01+a12);
+  a30=(-a30);
+  a30=(2.*a30);
+  a07=(a07*a29);
+  a30=(a30+a07);
+  a00=(a00?a30:0);
+  a01=(a01+a00);
+  a01=casadi_sq(a01);
+  a34=(a34+a01);
+  a34=sqrt(a34);
+  if (res[0]!=0) res[0][0]=a34;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r3_curv(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f8(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r3_curv_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r3_curv_release(int mem) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r3_curv_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void paper_example_04_r3_curv_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r3_curv_n_in(void) { return 3;}
+
+CASADI_SYMBOL_EXPORT casadi_int paper_example_04_r3_curv_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real paper_example_04_r3_curv_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r3_curv_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "xbar";
+    case 1: return "t";
+    case 2: return "mask";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* paper_example_04_r3_curv_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "L";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r3_curv_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s1;
+    case 2: return casadi_s2;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* paper_example_04_r3_curv_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s1;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r3_curv_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int paper_example_04_r3_curv_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 3*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
