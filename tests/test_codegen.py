@@ -1,4 +1,4 @@
-"""The generated C folder (architecture.md §7) as a firmware engineer receives it.
+"""The generated C folder (docs/c_api.md) as a firmware engineer receives it.
 
 * contents: the documented files, the runtime copied unchanged, a manifest with sorted keys
   and relative paths; byte-for-byte reproducible (twice in one process, across processes
@@ -57,7 +57,7 @@ PAPER_DELTAS = {"r1": 1.345, "r2": 1.415, "r3": 1.415}
 PAPER04_DELTAS = {"r1": 1.2, "r2": 1.25, "r3": 1.3}
 SMALL_DELTAS = {"a": 0.5, "b": 0.5, "c": 0.5}
 
-# What firmware must never link (architecture.md §7, style.md "no malloc, no stdio, no
+# What firmware must never link (docs/c_api.md §1 and §5: "no malloc, no stdio, no
 # exit()"), with glibc's fortified and internal spellings.
 FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "exit",
              "abort", "fopen", "aligned_alloc", "posix_memalign", "alloca", "strdup",
@@ -164,11 +164,16 @@ def _test_cache(monkeypatch):
 def _expected_files(name: str) -> set[str]:
     return {f"{name}.h", f"{name}.c", f"{name}_fns.c", f"{name}_fns.h", f"{name}_plant.c",
             f"{name}_plant.h", f"{name}_team.c", f"{name}_team.h", *codegen.RUNTIME_FILES,
-            "CMakeLists.txt", "Makefile", "manifest.json"}
+            "CMakeLists.txt", "Makefile", "manifest.json", "README.md", "example/main.c",
+            "example/Makefile", "example/startup_mps2_an386.c", "example/mps2_an386.ld"}
+
+
+def _files_on_disk(folder: Path) -> list[str]:
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*") if p.is_file())
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+    return {rel: (folder / rel).read_bytes() for rel in _files_on_disk(folder)}
 
 
 # --------------------------------------------------------------------- contents, bytes
@@ -176,12 +181,12 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
 
 def test_folder_has_the_documented_files(gen):
     name = gen.name
-    # architecture.md §7, and nothing beyond the team/plant files the harness uses.
+    # docs/c_api.md, and nothing beyond the team/plant files the harness uses.
     documented = {f"{name}.h", f"{name}.c", f"{name}_fns.c", f"{name}_fns.h", "tfcbf_qp.c",
                   "tfcbf_qp.h", "tfcbf_types.h", "CMakeLists.txt", "Makefile", "manifest.json"}
     assert documented <= set(gen.files)
     assert set(gen.files) == _expected_files(name)
-    on_disk = sorted(p.name for p in gen.folder.iterdir())
+    on_disk = _files_on_disk(gen.folder)
     assert on_disk == sorted(gen.files), "the folder holds exactly the generated files"
     assert all((gen.folder / f).is_file() for f in on_disk)
     for rel, data in gen.files.items():
@@ -284,7 +289,9 @@ def test_manifest_is_sorted_json_with_relative_paths(gen):
                 f"{where} = {v!r} is an absolute path"
             assert ".." not in Path(v).parts, f"{where} = {v!r} leaves the folder"
     assert doc["files"] == sorted(gen.files)
-    assert all("/" not in f for f in doc["files"])
+    # flat, except the example/ subfolder (relative POSIX paths)
+    assert all("/" not in f or (f.startswith("example/") and f.count("/") == 1)
+               for f in doc["files"])
     assert doc["spec"] == {"name": gen.name, "file": Path(gen.spec.path).name,
                            "sha256": gen.spec.sha256}
     assert doc["casadi_version"] == ca.__version__
@@ -555,7 +562,8 @@ def test_casadi_functions_round_trip(gen, tmp_path):
     lib = tmp_path / f"lib{gen.name}_fns.so"
     cbuild.run([cc, *cbuild.CASADI_FLAGS, "-O2", "-fPIC", "-shared", "-Dcasadi_int=long long",
                 f"-I{gen.folder}", gen.folder / f"{gen.name}_fns.c",
-                gen.folder / f"{gen.name}_plant.c", "-o", lib, "-lm"])
+                gen.folder / f"{gen.name}_plant.c", gen.folder / "tfcbf_status.c", "-o", lib,
+                "-lm"])  # tfcbf_status.c: the runtime guard the functions point at
     rng = np.random.default_rng(20240)
     names = []
     for fn, kind in _functions(gen):
@@ -820,7 +828,7 @@ def test_failed_generation_leaves_the_folder_untouched(small, small_spec_path, t
 
 def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_path, capsys,
                                                   monkeypatch):
-    """The disk fills up after a few files: exit 2 with the reason, old folder intact, the
+    """The disk fills up after a few files: exit 4 (environment) with the reason, old folder intact, the
     half-written new one removed."""
     out = tmp_path / "small_team"
     shutil.copytree(small.folder, out)
@@ -837,7 +845,7 @@ def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_pa
 
     monkeypatch.setattr(folders, "create_exclusive", create_exclusive)
     rc, stdout, err = _main(capsys, "generate", str(small_spec_path), "-o", str(out))
-    assert rc == 2, err
+    assert rc == 4, err
     assert "no space left on the device" in err and "Traceback" not in err
     assert len(calls) == 5
     assert _snapshot(out) == before
@@ -872,7 +880,9 @@ def test_output_that_is_a_file_is_a_clean_error(small_spec_path, tmp_path):
         r = _finish(p)
         assert r.returncode == 2, f"{key}: exit {r.returncode}\n{r.stdout}{r.stderr}"
         assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
-        assert r.stderr.startswith(f"{small_spec_path}: error: "), r.stderr
+        # named after the output (README "Exit codes"), the spec only when it says which
+        named = f"{target / 'sub'}: error: " if key == "below" else f"{small_spec_path}: error: "
+        assert r.stderr.startswith(named), r.stderr
         assert str(target) in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert r.stdout == ""
     assert target.read_text() == "precious\n"

@@ -14,14 +14,19 @@ import subprocess
 from pathlib import Path
 
 from . import barrier, codegen
-from .errors import TfcbfError
+from .errors import Diverged, EnvironmentProblem
+
+
+# The harness exits 1 when a controller step returns an error status or the plant becomes
+# non-finite (the closed loop diverged), 2 when it cannot write its output.
+HARNESS_DIVERGED = 1
 
 
 def harness_dir() -> Path:
     """The folder holding ``tfcbf_harness.c`` and its ``Makefile`` (package data)."""
     here = Path(__file__).resolve().parent / "harness"
     if not (here / "tfcbf_harness.c").is_file():
-        raise TfcbfError(f"the C harness sources are not at {here}; the installation is "
+        raise EnvironmentProblem(f"the C harness sources are not at {here}; the installation is "
                          "incomplete (reinstall tfcbf_gen)")
     return here
 
@@ -42,12 +47,15 @@ def run_c(design: barrier.Design, delta, out: Path):
     with atomic_file(out, "trajectory CSV") as fh:
         try:
             proc = subprocess.run([str(exe), "-"], stdout=fh, stderr=subprocess.PIPE, text=True)
-        except OSError as exc:
-            raise TfcbfError(f"cannot run the C harness {exe}: {exc.strerror or exc}") from None
+        except OSError as exc:  # e.g. a damaged executable in the cache
+            raise EnvironmentProblem(f"cannot run the C harness {exe}: "
+                                     f"{exc.strerror or exc}") from None
+        if proc.returncode == -2:  # SIGINT reached the harness too
+            raise KeyboardInterrupt
+        if proc.returncode == HARNESS_DIVERGED:
+            raise Diverged(f"the C closed loop diverged: {proc.stderr.strip()}")
         if proc.returncode != 0:
-            if proc.returncode == -2:  # SIGINT reached the harness too
-                raise KeyboardInterrupt
-            raise TfcbfError("the C harness failed: " + (proc.stderr.strip() or (
+            raise EnvironmentProblem("the C harness failed: " + (proc.stderr.strip() or (
                 f"killed by signal {-proc.returncode}" if proc.returncode < 0 else
                 f"exit status {proc.returncode}, no message")))
     return read_csv(out)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import columns as schema
+
 SKIP_FRACTION = 0.1  # the first 10 % of the horizon is not counted
 THRESHOLD = 1e-3  # relative size of a counted change: THRESHOLD * max(1, max |u|)
 LIMIT_FRACTION = 0.01  # above this alternating fraction, or
@@ -77,7 +79,7 @@ def table_chatter(spec, source) -> dict[str, Chatter]:
     table read back (the C harness's output)."""
     if hasattr(source, "u") and isinstance(source.u, dict):
         return team_chatter(source)
-    t = source.column("t")
+    t = source.column(schema.TIME)
     return {a.name: chatter(source.block(a.name, "u"), t) for a in spec.agents}
 
 

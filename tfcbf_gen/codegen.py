@@ -1,4 +1,4 @@
-"""C code generation: a self-contained controller folder per spec (architecture.md §7).
+"""C code generation: a self-contained controller folder per spec (docs/c_api.md).
 
 Only what depends on the spec is generated: the CasADi functions (barrier and dynamics per
 agent, the team's plant for simulators), dimension macros and constant data.  The QP and the
@@ -10,23 +10,28 @@ Writing is crash-safe and never deletes a user's file: :mod:`tfcbf_gen.folders`.
 
 from __future__ import annotations
 
-import json
 import math
 import os
+import re
 import tempfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from string import Template
 
+from typing import TYPE_CHECKING
+
 import casadi as ca
 
-from . import __version__
-from .analysis import DeltaEstimate
+from . import __version__, buildflags, firmware
 from .barrier import AgentBarrier, Design, xbar_map
+from .cfloat import MATH_MACROS, float_clean
 from .folders import diff_folder, write_folder  # noqa: F401 (the API of this module)
-from .models import dynamics_function
-from .sim import plant_function
+from .jsonio import to_json
+from .models import dynamics_function, plant_function
+
+if TYPE_CHECKING:  # pragma: no cover - codegen reads .value and .method, nothing else
+    from .analysis import DeltaEstimate
 
 RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
                  "tfcbf_step.h", "tfcbf_step.c", "tfcbf_team.h")
@@ -62,38 +67,69 @@ class AgentCode:
     prefix: str
     dyn: ca.Function
     delta: DeltaEstimate
+    fns: str  # base name of the CasADi file holding the agent's functions
 
 
-def _casadi_files(basename: str, functions: list[ca.Function]) -> dict[str, bytes]:
-    """CasADi C for ``functions`` in ``basename.c``, with a guarded ``basename.h``."""
+def casadi_c(basename: str, functions: list[ca.Function]) -> tuple[str, str]:
+    """CasADi's own C text (``basename.c``, ``basename.h``) for ``functions``."""
     cg = ca.CodeGenerator(f"{basename}.c", {"with_header": True, "casadi_int": "int",
-                                            "casadi_real": "tfcbf_real"})
+                                            "casadi_real": "tfcbf_real",
+                                            "infinity": "TFCBF_INF"})
     cg.add_include("tfcbf_types.h", True)
     for fn in functions:
         cg.add(fn)
     with tempfile.TemporaryDirectory() as tmp:
         cg.generate(tmp + os.sep)
-        c_text = Path(tmp, f"{basename}.c").read_bytes()
-        h_text = Path(tmp, f"{basename}.h").read_text()
-    guard = f"{basename.upper()}_H"
+        return Path(tmp, f"{basename}.c").read_text(), Path(tmp, f"{basename}.h").read_text()
+
+
+def _casadi_files(basename: str, functions: list[ca.Function],
+                  guard: bool = True) -> dict[str, bytes]:
+    """CasADi C for ``functions`` in ``basename.c``, float-clean (cfloat.py), with a guarded
+    ``basename.h``.  With ``guard``, both carry the real-type guard ``<basename>_float`` /
+    ``_double``: a pointer to the runtime's guard (tfcbf_types.h) that the controllers'
+    configurations point at, so that a controller, its functions and the runtime built for
+    different real types (or runtime versions) do not link together."""
+    c_text, h_text = casadi_c(basename, functions)
+    c_text = float_clean(c_text)
+    tag = f"TFCBF_REAL_TAG({basename})"
+    decl = ""
+    if guard:
+        c_text += ("\n/* Link-time guard of the real type and runtime version "
+                   f"(tfcbf_types.h). */\nconst char *const {tag} = &TFCBF_RUNTIME_GUARD;\n")
+        decl = f"/* Link-time guard (tfcbf_types.h). */\nextern const char *const {tag};\n\n"
+    include_guard = f"{basename.upper()}_H"
     header = (f"/* {basename}.h - CasADi-generated functions, behind an include guard. */\n"
-              f"#ifndef {guard}\n#define {guard}\n\n#include \"tfcbf_types.h\"\n\n"
-              f"{h_text}\n#endif /* {guard} */\n")
-    return {f"{basename}.c": c_text, f"{basename}.h": header.encode()}
+              f"#ifndef {include_guard}\n#define {include_guard}\n\n"
+              f"#include \"tfcbf_types.h\"\n\n{h_text}\n{decl}#endif /* {include_guard} */\n")
+    return {f"{basename}.c": c_text.encode(), f"{basename}.h": header.encode()}
 
 
-def _sizes(*functions: ca.Function) -> dict[str, int]:
-    return {"sz_arg": max(max(f.sz_arg() for f in functions), 1),
-            "sz_res": max(max(f.sz_res() for f in functions), 1),
-            "sz_iw": max(max(f.sz_iw() for f in functions), 1),
-            "sz_w": max(max(f.sz_w() for f in functions), 1)}
+def _sizes(*names: str) -> dict[str, str]:
+    """Work-array sizes from CasADi's own ``<fn>_SZ_*`` macros (the generated code's real
+    needs; ``Function.sz_w()`` counts the virtual machine's registers, which the generated C
+    keeps in locals), at least 1 since C has no empty arrays."""
+    def size(kind: str) -> str:
+        out = "1"
+        for n in names:
+            out = f"TFCBF_SZ_MAX({n}_SZ_{kind}, {out})"
+        return out
+    return {f"sz_{k.lower()}": size(k) for k in ("ARG", "RES", "IW", "W")}
+
+
+def _blocks(b: AgentBarrier) -> list[tuple[str, int]]:
+    """(neighbour, offset in xbar) for each block of the agent's stacked state."""
+    return list(zip(b.neighbours, b.offsets))
 
 
 def _agent_code(code: AgentCode) -> tuple[str, str]:
     b, prefix = code.barrier, code.prefix
     a = b.agent
     t = a.tuning
-    subs = dict(agent=a.name, prefix=prefix, PREFIX=prefix.upper(), model=a.model.kind,
+    offsets = "".join(f"#define {prefix.upper()}_XBAR_{nb.upper()} {start}   /* {nb} block in "
+                      "xbar */\n" for nb, start in _blocks(b))
+    subs = dict(agent=a.name, prefix=prefix, offsets=offsets, states=", ".join(a.model.states),
+                inputs=", ".join(a.model.inputs), PREFIX=prefix.upper(), model=a.model.kind,
                 neighbours=", ".join(b.neighbours), n=a.model.n, m=a.model.m, nbar=b.nbar,
                 p=b.p, own=b.own.start, nm=a.model.n * a.model.m,
                 input_weight=_reals(a.input_weight), u_min=_reals(a.u_min),
@@ -101,9 +137,10 @@ def _agent_code(code: AgentCode) -> tuple[str, str]:
                 terms_doc="; ".join(d.term.text for d in b.terms).replace("*/", "* /"),
                 alpha=c_real(t.alpha), beta=c_real(t.beta), gamma1=c_real(1.0 + 1.0 / t.mu),
                 gamma2=c_real(1.0 - 1.0 / t.mu), delta=c_real(code.delta.value),
-                slack_weight=c_real(t.slack_weight), sampled=int(t.constraint == "sampled"),
-                dt=c_real(b.dt), theta=c_real(t.sampled_step),
-                **_sizes(b.function, code.dyn, b.curvature))
+                slack_weight=c_real(t.slack_weight), fns=code.fns,
+                sampled=int(t.constraint == "sampled"), dt=c_real(b.dt),
+                theta=c_real(t.sampled_step),
+                **_sizes(f"{prefix}_barrier", f"{prefix}_dyn", b.curvature.name()))
     return (_template("agent_decl.h.in").substitute(subs),
             _template("agent.c.in").substitute(subs))
 
@@ -125,11 +162,7 @@ def _team_code(design: Design, codes: list[AgentCode], plant: ca.Function) -> st
         n_agents=len(codes), agent_rows="".join(rows), nx=len(x0),
         nu=sum(a.model.m for a in spec.agents), x0=_reals(x0), dt=c_real(spec.dt),
         steps=spec.steps, integrator="TFCBF_RK4" if spec.integrator == "rk4" else "TFCBF_EULER",
-        **_sizes(plant))
-
-
-def _json_number(v: float):
-    return None if not math.isfinite(v) else v
+        **_sizes(f"{spec.name}_plant"))
 
 
 def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
@@ -140,6 +173,7 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
         t = a.tuning
         agents.append({
             "name": a.name, "model": a.model.kind, "n": a.model.n, "m": a.model.m,
+            "states": list(a.model.states), "inputs": list(a.model.inputs),
             "nbar": b.nbar, "neighbours": list(b.neighbours), "own_offset": b.own.start,
             "xbar_map": xbar_map(spec, b.neighbours),
             "step_function": f"{code.prefix}_step", "barrier_function": f"{code.prefix}_barrier",
@@ -148,8 +182,8 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
             "slack_weight": t.slack_weight, "input_weight": list(a.input_weight),
             "constraint": t.constraint, "sampled_step": t.sampled_step,
             "curvature_function": f"{code.prefix}_curv",
-            "u_min": [_json_number(v) for v in a.u_min],
-            "u_max": [_json_number(v) for v in a.u_max],
+            "u_min": list(a.u_min),
+            "u_max": list(a.u_max),
             "switching": list(b.switching),
             "terms": [{"predicate": d.term.text, "h": d.h_text, "role": d.term.role,
                        "interval": [d.term.a, d.term.b], "tstar": d.tstar,
@@ -164,7 +198,7 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
            "coupling": {"model": spec.coupling.model, "gain": spec.coupling.gain,
                         "sigma": spec.coupling.sigma},
            "agents": agents, "files": sorted(files)}
-    return json.dumps(doc, sort_keys=True, indent=2) + "\n"
+    return to_json(doc) + "\n"
 
 
 def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str, bytes]:
@@ -174,13 +208,14 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     codes = []
     for b in design.agents:
         prefix = f"{name}_{b.agent.name}"
-        codes.append(AgentCode(b, prefix, dynamics_function(b.agent.model, f"{prefix}_dyn"), deltas[b.agent.name]))
+        codes.append(AgentCode(b, prefix, dynamics_function(b.agent.model, f"{prefix}_dyn"),
+                               deltas[b.agent.name], f"{name}_fns"))
     fns = []
     for c in codes:
         fns += [c.barrier.function, c.dyn, c.barrier.curvature]
     files = _casadi_files(f"{name}_fns", fns)
     plant = plant_function(spec)
-    files.update(_casadi_files(f"{name}_plant", [plant]))
+    files.update(_casadi_files(f"{name}_plant", [plant], guard=False))
     decls, bodies = zip(*(_agent_code(c) for c in codes))
     xbar_doc = "; ".join(f"{c.barrier.agent.name}: {', '.join(c.barrier.neighbours)}"
                          for c in codes)
@@ -196,7 +231,24 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     files[f"{name}_team.c"] = _team_code(design, codes, plant).encode()
     for rt in RUNTIME_FILES:
         files[rt] = _runtime(rt)
-    files["Makefile"] = _template("Makefile.in").substitute(name=name).encode()
-    files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(name=name).encode()
+    files["Makefile"] = _template("Makefile.in").substitute(
+        name=name, strict_flags=buildflags.make_words(buildflags.STRICT),
+        casadi_flags=buildflags.make_words(buildflags.CASADI)).encode()
+    files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(
+        name=name, cmake_strict_flags=buildflags.cmake_words(buildflags.STRICT),
+        cmake_casadi_flags=buildflags.cmake_words(buildflags.CASADI)).encode()
+    files.update(firmware.integration_files(
+        design, {c.barrier.agent.name: c.delta.value for c in codes},
+        _libm(files[f"{name}_fns.c"], files["tfcbf_step.c"], files["tfcbf_qp.c"])))
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
+
+
+def _libm(*c_texts: bytes) -> list[str]:
+    """The libm functions the controller files call (through the TFCBF_ maths macros)."""
+    macros = {v: k for k, v in MATH_MACROS.items()}
+    used = set()
+    for text in c_texts:
+        used |= {macros[m] for m in re.findall(r"\b(TFCBF_[A-Z0-9]+)\(", text.decode())
+                 if m in macros}
+    return sorted(used)

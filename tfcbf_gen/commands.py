@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 from . import analysis, api, c_harness, codegen, reports
+from . import columns as schema
 from .errors import CheckFailed, SpecError, TfcbfError
 from .spec import Spec
 
@@ -52,16 +53,26 @@ def simulate(spec_path, backend: str, qp: str, output, plots, as_json: bool = Fa
         if qp != "tiny":
             raise TfcbfError("the C backend always uses the exact QP; drop --qp osqp")
         source = c_harness.run_c(design, d, out)
-    if plots:
-        from .plots import plot_all
-        eps = {k: analysis.fixed_time_bounds(design, design.agent(k), v.value)["exact"]["target"]
-               for k, v in d.items()}
-        plot_all(source, spec=spec, design=design, eps_max=eps, out_dir=Path(plots))
     sys.stderr.write(f"wrote {out}\n")
+    if plots:
+        _plot(source, design, d, Path(plots))
     from .chatter import summary_json, summary_text, table_chatter
     result = table_chatter(spec, source)
     _print(reports.to_json(summary_json(result, out)) if as_json else summary_text(result))
     return 0
+
+
+def _plot(data, design, d, out: Path) -> None:
+    """The figures of ``simulate --plots`` and ``plot --spec`` (one function, so they are the
+    same): -eps_max^k and T_k from the exact fixed-time bound with the delta_k in use."""
+    from .plots import plot_all
+    bound = {k: analysis.fixed_time_bounds(design, design.agent(k), v.value)["exact"]
+             for k, v in d.items()} if design is not None else {}
+    paths = plot_all(data, spec=design.spec if design else None, design=design,
+                     eps_max={k: b["target"] for k, b in bound.items()},
+                     fixed_time={k: b["T"] for k, b in bound.items()}, out_dir=out)
+    for p in paths:
+        sys.stderr.write(f"wrote {p}\n")
 
 
 def generate(spec_path, out, check: bool) -> int:
@@ -75,7 +86,7 @@ def generate(spec_path, out, check: bool) -> int:
         diff = codegen.diff_folder(files, target)
         if diff:
             sys.stdout.write("\n".join(diff) + "\n")
-            raise CheckFailed(f"error: {target} differs from a fresh generation; run "
+            raise CheckFailed(f"{target} differs from a fresh generation; run "
                               f"`tfcbf-gen generate {spec_path} -o {target}` and commit it")
         sys.stderr.write(f"{target} is up to date\n")
         return 0
@@ -88,7 +99,7 @@ def compare(spec_path, as_json: bool, qp: str) -> int:
     data = reports.compare_data(spec_path, qp)
     _print(reports.to_json(data) if as_json else reports.compare_text(data))
     if not data["passed"]:
-        raise CheckFailed(f"error: state deviation {data['max_abs_state_error']:.3e} exceeds "
+        raise CheckFailed(f"state deviation {data['max_abs_state_error']:.3e} exceeds "
                           f"{data['tolerance']:g}")
     return 0
 
@@ -106,8 +117,7 @@ def _read_trajectory(trajectory):
 def _check_columns(table, spec: Spec, filename: str) -> None:
     """The trajectory has every column the spec's agents need."""
     for a in spec.agents:
-        needed = ([f"{a.name}.x{i}" for i in range(a.model.n)]
-                  + [f"{a.name}.u{i}" for i in range(a.model.m)] + [f"{a.name}.H", f"{a.name}.eps"])
+        needed = schema.agent_columns(a.name, a.model.n, a.model.m)
         missing = [c for c in needed if c not in table.columns]
         if missing:
             exc = SpecError("line 1", f"the trajectory has no column {missing[0]!r} (agent "
@@ -127,7 +137,6 @@ def robustness(spec_path, trajectory, as_json: bool) -> int:
 
 
 def plot(trajectory, spec_path, out) -> int:
-    from .plots import plot_all
     table = _read_trajectory(trajectory)
     spec = api.load_spec(spec_path) if spec_path else None
     if spec is not None:
@@ -138,7 +147,5 @@ def plot(trajectory, spec_path, out) -> int:
         sys.stderr.write(f"warning: {trajectory} covers t = {t[0]:g} .. {t[-1]:g} s, not the "
                          f"spec's 0 .. {spec.horizon:g} s; the figures show only that span and "
                          "say nothing about the rest\n")
-    paths = plot_all(table, spec=spec, design=design, eps_max=None, out_dir=Path(out))
-    for p in paths:
-        sys.stderr.write(f"wrote {p}\n")
+    _plot(table, design, api.deltas(design) if design else {}, Path(out))
     return 0

@@ -58,9 +58,11 @@ from .fastfn import Evaluator
 from .models import dynamics_function
 from .qp import (STATUS_ERR_NONFINITE, STATUS_ERR_OVERFLOW, STATUS_ERR_TIME, STATUS_MESSAGES,
                  QPError, make_qp)
+from .status import Status
 
-STATUS_OK = 0
-STATUS_INACTIVE = 1  # no active term: the task is discharged, u = 0
+STATUS_OK = Status.OK
+# no active term: the task is discharged; u = the point of the input box closest to 0
+STATUS_INACTIVE = Status.INACTIVE
 
 
 def rho(r: float, alpha: float, beta: float, g1: float, g2: float) -> float:

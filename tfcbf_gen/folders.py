@@ -44,7 +44,7 @@ from pathlib import Path, PurePosixPath
 from typing import Iterator
 
 from .errors import TfcbfError
-from .fsio import cache_root, create_exclusive, describe, temp_name
+from .fsio import cache_root, create_exclusive, describe, temp_name, write_error
 
 MANIFEST = "manifest.json"
 _AT_FDCWD = -100
@@ -226,7 +226,7 @@ def write_folder(files: dict[str, bytes], out: str | Path) -> Path:
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise TfcbfError(f"cannot create {target.parent}: {describe(exc)}") from None
+        raise write_error(exc, out, "the folder") from None
     with target_lock(target):
         try:
             _recover(target)
@@ -253,7 +253,7 @@ def _swap_in(files: dict[str, bytes], out: Path, target: Path) -> None:
     try:
         new = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=target.parent))
     except OSError as exc:
-        raise TfcbfError(f"cannot write {out}: {describe(exc)}") from None
+        raise write_error(exc, out, "the folder") from None
     old = None
     try:
         _build(files, new)
@@ -272,7 +272,7 @@ def _swap_in(files: dict[str, bytes], out: Path, target: Path) -> None:
         if old is not None and old != new and not os.path.lexists(target):
             os.rename(old, target)  # the first of the two renames happened: undo it
         if isinstance(exc, OSError):
-            raise TfcbfError(f"cannot write {out}: {describe(exc)}; {out} is unchanged") from None
+            raise write_error(exc, out, "the folder", f"; {out} is unchanged") from None
         raise
     if old is not None:
         try:

@@ -36,7 +36,7 @@ import stat
 from pathlib import Path
 from typing import IO, Iterator
 
-from .errors import TfcbfError
+from .errors import TfcbfError, output_error
 
 _WRITE_FLAGS = (os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0)
                 | getattr(os, "O_CLOEXEC", 0))
@@ -61,6 +61,15 @@ def describe(exc: OSError) -> str:
     if exc.errno == errno.EROFS:
         return "read-only file system"
     return exc.strerror or str(exc)
+
+
+def write_error(exc: OSError, path, what: str, tail: str = "") -> TfcbfError:
+    """The error for ``exc`` while writing ``path`` (``what``: "the trajectory CSV"): exit 2
+    for a path that cannot be a file, exit 4 for the machine's problems (full disk,
+    permissions), named after ``path`` (:func:`tfcbf_gen.errors.output_error`)."""
+    err = output_error(exc, path, what)
+    err.args = (f"cannot write {what}: {describe(exc)}{tail}",)
+    return err
 
 
 def temp_name(path: Path, kind: str = "tmp") -> Path:
@@ -98,12 +107,12 @@ def atomic_file(path: str | Path, what: str = "file") -> Iterator[IO[bytes]]:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise TfcbfError(f"cannot create the folder of {path}: {describe(exc)}") from None
+        raise write_error(exc, path, f"the {what}") from None
     tmp = temp_name(path)
     try:
         fd = create_exclusive(tmp)
     except OSError as exc:
-        raise TfcbfError(f"cannot write {path}: {describe(exc)}") from None
+        raise write_error(exc, path, f"the {what}") from None
     try:
         with os.fdopen(fd, "wb") as fh:
             yield fh
@@ -114,8 +123,8 @@ def atomic_file(path: str | Path, what: str = "file") -> Iterator[IO[bytes]]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         if isinstance(exc, OSError):
-            raise TfcbfError(f"cannot write {path}: {describe(exc)}; the previous file, if "
-                             "any, is unchanged") from None
+            raise write_error(exc, path, f"the {what}", "; the previous file, if any, is "
+                              "unchanged") from None
         raise
     _fsync_dir(path.parent)
 

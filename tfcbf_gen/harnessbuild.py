@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 from . import cache
-from .errors import TfcbfError
+from .errors import EnvironmentProblem
 from .fsio import cache_root, describe, write_bytes
 from .folders import target_lock
 
@@ -62,8 +62,8 @@ def build(name: str, files: dict[str, bytes], hdir: Path) -> Path:
     try:
         root.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise TfcbfError(f"cannot create the harness cache {root.parent}: "
-                         f"{describe(exc)}") from None
+        raise EnvironmentProblem(f"cannot create the harness cache {root.parent}: "
+                                 f"{describe(exc)}") from None
     with target_lock(root):
         exe = _valid(root, key)  # a concurrent run may have built it meanwhile
         if exe is None:
@@ -78,16 +78,22 @@ def _build_fresh(name: str, files: dict[str, bytes], hdir: Path, root: Path, key
         src = tmp / name
         for rel, data in files.items():
             write_bytes(src / rel, data, "generated file")
-        proc = subprocess.run(["make", "-s", "-C", str(hdir), f"GEN={src}", f"NAME={name}",
-                               f"BUILD={tmp / 'build'}"], capture_output=True, text=True)
+        try:
+            proc = subprocess.run(["make", "-s", "-C", str(hdir), f"GEN={src}", f"NAME={name}",
+                                   f"BUILD={tmp / 'build'}"], capture_output=True, text=True)
+        except FileNotFoundError:
+            raise EnvironmentProblem("the C backend needs make and a C compiler; make is not "
+                                     "installed (scripts/setup.sh installs both)") from None
         if proc.returncode != 0:
-            raise TfcbfError(f"building the C harness failed:\n{proc.stdout}{proc.stderr}")
+            raise EnvironmentProblem(f"building the C harness failed:\n{proc.stdout}"
+                                     f"{proc.stderr}")
         digest = _sha256(tmp / "build" / "harness")
         if root.exists():
             shutil.rmtree(root)  # an invalid earlier build of ours
         os.rename(tmp, root)
     except OSError as exc:
-        raise TfcbfError(f"cannot build the C harness in {root.parent}: {describe(exc)}") from None
+        raise EnvironmentProblem(f"cannot build the C harness in {root.parent}: "
+                                 f"{describe(exc)}") from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     cache.store(root / "stamp.json", key, {"sha256": digest})

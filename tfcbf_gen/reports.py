@@ -1,4 +1,4 @@
-"""Report formatting: the text and data each command prints, and the one JSON writer.
+"""Report formatting: the text and data each command prints (JSON through :mod:`jsonio`).
 
 Everything here returns strings or JSON-ready dicts and never prints; the command bodies in
 :mod:`tfcbf_gen.commands` decide where the output goes.
@@ -6,30 +6,18 @@ Everything here returns strings or JSON-ready dicts and never prints; the comman
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 from . import analysis, api, c_harness
+from . import columns as schema
+from .jsonio import to_json
 from .errors import TfcbfError
 from .printer import format_number, to_text
 
 # Python vs C closed-loop tolerances on the states (issue targets): exact QP on both sides,
 # or OSQP on the Python side.
 TOLERANCE = {"tiny": 1e-9, "osqp": 1e-5}
-
-
-def to_json(data) -> str:
-    """Standard JSON (sorted keys): NaN and infinities, which JSON cannot carry, become null."""
-    def clean(v):
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [clean(x) for x in v]
-        return v
-    return json.dumps(clean(data), sort_keys=True, indent=2, allow_nan=False)
 
 
 # ------------------------------------------------------------------------------ check
@@ -201,7 +189,7 @@ def compare_data(spec, qp: str = "tiny") -> dict:
         n = a.name
         err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
         err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
-        hp, hc = py.H[n], c.column(f"{n}.H")
+        hp, hc = py.H[n], c.column(schema.barrier(n))
         both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
         with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
             err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))

@@ -46,8 +46,10 @@ from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 
+from . import columns as schema
 from .errors import Location, SpecError
 from .expr import NUMPY, evaluate
+from .jsonio import json_ready
 from .printer import format_number, to_text
 from .spec import Agent, Spec
 from .syntax import Always, Eventually, Interval, Name, Predicate, Psi, Until
@@ -138,19 +140,15 @@ def _verdict(name: str, ops: tuple[OperatorRobustness, ...], missing: list[str],
 
 
 def robustness_json(result: Mapping[str, AgentRobustness]) -> dict:
-    """The ``robustness --json`` document (architecture.md §6); non-finite values -> null."""
-    return {"agents": {
-        name: {"robustness": _json_number(r.robustness),
+    """The ``robustness --json`` document (docs/pipeline.md §5); non-finite values -> null."""
+    return json_ready({"agents": {
+        name: {"robustness": r.robustness,
                "satisfied": r.satisfied,
                **({"reason": r.reason} if r.reason else {}),
-               "operators": [{"text": o.text, "robustness": _json_number(o.robustness),
+               "operators": [{"text": o.text, "robustness": o.robustness,
                               **({} if o.covered else {"covered": False})}
                              for o in r.operators]}
-        for name, r in result.items()}}
-
-
-def _json_number(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
+        for name, r in result.items()}})
 
 
 # ------------------------------------------------------------------------ reading states
@@ -168,7 +166,7 @@ def _table_states(spec: Spec, table: Table) -> tuple[np.ndarray, dict[str, np.nd
     where = table.path or "trajectory"
     states = {}
     for a in spec.agents:
-        names = [f"{a.name}.x{i}" for i in range(a.model.n)]
+        names = schema.states(a.name, a.model.n)
         missing = [c for c in names if c not in table.columns]
         if missing:
             exc = SpecError("line 1", f"the trajectory has no column '{missing[0]}': agent "
@@ -177,7 +175,7 @@ def _table_states(spec: Spec, table: Table) -> tuple[np.ndarray, dict[str, np.nd
             exc.filename = where  # the CSV's name, not the spec's
             raise exc
         states[a.name] = np.column_stack([table.column(c) for c in names])
-    return np.asarray(table.column("t"), dtype=float), states
+    return np.asarray(table.column(schema.TIME), dtype=float), states
 
 
 def _trajectory_states(spec: Spec, traj) -> tuple[np.ndarray, dict[str, np.ndarray]]:

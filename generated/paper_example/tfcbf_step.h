@@ -57,6 +57,8 @@ typedef struct tfcbf_agent_config {
     int sampled;                     /* 1: sampled-data row (default), 0: the paper's (CLF) */
     tfcbf_real dt;                   /* controller period of the sampled row, s */
     tfcbf_real theta;                /* sampled_step: fraction of the one-period ascent */
+    const char *const *guard;        /* link-time guard of the generated functions, which
+                                        points at the runtime's (tfcbf_types.h); unused */
 } tfcbf_agent_config;
 
 /* Work entries of a step for m inputs: the row a (m) and the QP's work. */
