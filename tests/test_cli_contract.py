@@ -93,12 +93,12 @@ def test_a_full_disk_is_an_environment_problem_named_after_the_output(spec, tmp_
                                                                        monkeypatch, capsys):
     import errno
 
-    from tfcbf_gen import trajio
+    from tfcbf_gen import fsio
 
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(trajio.os, "replace", full)
+    monkeypatch.setattr(fsio.os, "replace", full)  # every write goes through fsio
     out = tmp_path / "t.csv"
     assert cli.main(["simulate", str(spec), "-o", str(out)]) == 4
     err = capsys.readouterr().err

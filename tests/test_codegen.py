@@ -846,7 +846,7 @@ def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_pa
     monkeypatch.setattr(folders, "create_exclusive", create_exclusive)
     rc, stdout, err = _main(capsys, "generate", str(small_spec_path), "-o", str(out))
     assert rc == 4, err
-    assert "no space left on the device" in err and "Traceback" not in err
+    assert "No space left on device" in err and "Traceback" not in err
     assert len(calls) == 5
     assert _snapshot(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["small_team"]

@@ -149,7 +149,7 @@ def test_item1_full_disk_is_a_clean_error_and_keeps_the_old_file(full_disk):
     path = full_disk / "t.csv"
     write_csv(path, ["t", "v"], np.zeros((3, 2)))
     before = path.read_bytes()
-    with pytest.raises(TfcbfError, match="no space left on the device"):
+    with pytest.raises(TfcbfError, match="No space left on device"):
         write_csv(path, ["t", "v"], np.random.default_rng(0).random((40_000, 2)))
     assert path.read_bytes() == before and _leftovers(full_disk) == []
 

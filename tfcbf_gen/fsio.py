@@ -20,7 +20,7 @@ refused without blocking: the file is opened with ``O_NONBLOCK`` and checked wit
 says, so ``/dev/zero`` or a growing file cannot exhaust memory.
 
 Errors are :class:`~tfcbf_gen.errors.TfcbfError` naming the file and what happened
-(``no space left on the device``), never a raw ``OSError``.
+(``No space left on device``), never a raw ``OSError``.
 
 The cache root (:func:`cache_root`) is defined here and nowhere else.
 """
@@ -28,7 +28,6 @@ The cache root (:func:`cache_root`) is defined here and nowhere else.
 from __future__ import annotations
 
 import contextlib
-import errno
 import io
 import os
 import secrets
@@ -51,15 +50,7 @@ def cache_root() -> Path:
 
 
 def describe(exc: OSError) -> str:
-    """A short reason for an OSError, in words a user acts on."""
-    if exc.errno == errno.ENOSPC:
-        return "no space left on the device"
-    if exc.errno == errno.EDQUOT:
-        return "disk quota exceeded"
-    if exc.errno in (errno.EACCES, errno.EPERM):
-        return "permission denied"
-    if exc.errno == errno.EROFS:
-        return "read-only file system"
+    """A short reason for an OSError: the system's text ("No space left on device")."""
     return exc.strerror or str(exc)
 
 
