@@ -305,8 +305,10 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
             warnings.append(f"{agent.name}: the until of operator {term.operator + 1} is "
                             "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
     t, mask = ca.SX.sym("t"), ca.SX.sym("mask", p)
-    # a masked term is the constant BIG, not h + BIG: no h, however large, overrides the mask
-    bt = [ca.if_else(mask[j] > 0.5, h - d.gamma(t), BIG)
+    # a masked term is the constant BIG (0 * b + BIG), not b + BIG: no finite h, however
+    # large, overrides the mask; an active one is b + 0 * BIG = b, as before (arithmetic,
+    # not if_else: the C stays float-clean, no real-to-bool conversion)
+    bt = [mask[j] * (h - d.gamma(t)) + (1 - mask[j]) * BIG
           for j, (h, d) in enumerate(zip(hs, designs))]
     btv = ca.vertcat(*bt)
     m = ca.mmin(btv)
