@@ -32,8 +32,10 @@ def _spec(spec: Spec | str | Path) -> Spec:
 
 
 def build(spec: Spec | str | Path) -> barrier.Design:
-    """Steps A-C for every agent (see :mod:`tfcbf_gen.barrier`)."""
-    return barrier.build(_spec(spec))
+    """The design step and Steps A-C for every agent (:mod:`tfcbf_gen.design`,
+    :mod:`tfcbf_gen.barrier`): the values a spec leaves out are designed."""
+    from .design import design
+    return design(_spec(spec))
 
 
 def _design(x) -> barrier.Design:

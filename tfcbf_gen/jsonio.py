@@ -12,7 +12,10 @@ import math
 
 
 def json_ready(data):
-    """``data`` with every non-finite float replaced by None and tuples made lists."""
+    """``data`` with every non-finite float replaced by None, tuples made lists and numpy
+    scalars (a numpy bool or float from an analysis) made Python ones."""
+    if type(data).__module__ == "numpy" and getattr(data, "ndim", None) == 0:
+        data = data.item()
     if isinstance(data, float) and not math.isfinite(data):
         return None
     if isinstance(data, dict):
