@@ -189,7 +189,7 @@ def compare_data(spec, qp: str = "tiny") -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         c = c_harness.run_c(design, d, Path(tmp) / "c.csv")
     ct = c.column("t")
-    if len(ct) != len(py.t) or not np.array_equal(ct, py.t):
+    if len(ct) != len(py.t):  # differing times are a deviation of column t, judged below
         raise TfcbfError(f"the C trajectory has {len(ct)} samples to t = {ct[-1]:g} s, the "
                          f"Python one {len(py.t)} to t = {py.t[-1]:g} s; refusing to compare "
                          "runs that do not cover the same times")
