@@ -24,11 +24,12 @@ A term whose deadline is ``t* = 0`` (``G[0,b]``, the left part of an until) gets
 Step B (the paper's eq. (barrier); docs/method.md §3.1): the smooth minimum over the active terms,
 evaluated in the shifted, overflow-free form with the *active mask* ``mask_j in {0, 1}``:
 
-    bt_j = b_j + (1 - mask_j) BIG,      m = min_j bt_j,
+    bt_j = b_j if mask_j = 1, else BIG,      m = min_j bt_j,
     H    = m - (1/eta) ln sum_j exp(-eta (bt_j - m))
          = -(1/eta) ln sum_{j active} exp(-eta b_j),
 
-so ``min_j b_j - ln(p)/eta <= H <= min_j b_j`` over the active terms.
+so ``min_j b_j - ln(p)/eta <= H <= min_j b_j`` over the active terms (while they are below
+``BIG = 1e20``; a discharged term never enters, whatever its ``h``).
 
 Step C (the paper's switching rule, Section II-C): term ``j`` is active on ``[0, s_j]``
 (``s_j = b_j`` of its interval, or ``t*`` for eventually with ``deactivate_eventually =
@@ -58,7 +59,8 @@ from .spec import Agent, BarrierOptions, Spec
 from .spec_tasks import predicate_function
 from .syntax import AgentRef, BinOp, Call, Name, Num, Predicate, children
 
-BIG = 1e20  # offset that removes a masked term from the smooth minimum
+BIG = 1e20  # the value of a masked term in the smooth minimum
+SUP_H_LIMIT = 1e9  # largest sup h_j accepted (spec.RANGES are chosen against it)
 
 
 @dataclass(frozen=True)
@@ -205,10 +207,16 @@ def _sup(h: ca.SX, xs: ca.SX, lower: np.ndarray, upper: np.ndarray, where: str, 
     x0 = np.zeros(len(lower))
     x0[finite] = 0.5 * (lower[finite] + upper[finite])
     value, x, ok = maximise(h, xs, lower, upper, x0)
-    if not ok or not math.isfinite(value) or value > 1e9:
-        raise SpecError(where, f"cannot bound sup {what} over the analysis domain (is it "
-                               "unbounded? positions are limited by [analysis].domain, other "
-                               "states are free)")
+    if ok and math.isfinite(value) and value > SUP_H_LIMIT:
+        raise SpecError(where, f"sup {what} over the analysis domain is {value:.3g}, above the "
+                               f"limit {SUP_H_LIMIT:g} of the tool (it keeps gamma_0, rho(H) and "
+                               "the QP data far from overflow); scale the predicate down, e.g. "
+                               "divide both sides by a constant")
+    if not ok or not math.isfinite(value):
+        raise SpecError(where, f"cannot bound sup {what} over the analysis domain: the "
+                               "maximisation did not converge (is it unbounded? positions are "
+                               "limited by [analysis].domain, other states are free; a very "
+                               "small barrier.smoothing also stalls it)")
     return value, x
 
 
@@ -343,7 +351,11 @@ def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | Non
             warnings.append(f"{agent.name}: the until of operator {term.operator + 1} is "
                             "encoded as G[0,t*] psi1 & F[t*,t*] psi2 (sufficient, not necessary)")
     t, mask = ca.SX.sym("t"), ca.SX.sym("mask", p)
-    bt = [h - d.gamma(t) + (1 - mask[j]) * BIG for j, (h, d) in enumerate(zip(hs, designs))]
+    # a masked term is the constant BIG (0 * b + BIG), not b + BIG: no finite h, however
+    # large, overrides the mask; an active one is b + 0 * BIG = b, as before (arithmetic,
+    # not if_else: the C stays float-clean, no real-to-bool conversion)
+    bt = [mask[j] * (h - d.gamma(t)) + (1 - mask[j]) * BIG
+          for j, (h, d) in enumerate(zip(hs, designs))]
     btv = ca.vertcat(*bt)
     m = ca.mmin(btv)
     eta = agent.tuning.eta

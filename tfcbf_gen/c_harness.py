@@ -4,18 +4,17 @@ The harness sources (``tfcbf_harness.c`` and its ``Makefile``) ship inside the p
 ``tfcbf_gen/harness/``, so an installed wheel runs ``simulate --backend c`` as a checkout
 does.  The controller is generated into a cache folder keyed by the content of every
 generated file and of the harness sources, and built there with ``make``; a later run with
-the same controller reuses the executable.
+the same controller reuses the executable after checking it against its stamp
+(:mod:`tfcbf_gen.harnessbuild`).
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
 import subprocess
 from pathlib import Path
 
 from . import barrier, codegen
-from .errors import Diverged, EnvironmentProblem, TfcbfError, output_error
+from .errors import Diverged, EnvironmentProblem
 
 
 # The harness exits 1 when a controller step returns an error status or the plant becomes
@@ -33,54 +32,30 @@ def harness_dir() -> Path:
 
 
 def build_harness(design: barrier.Design, delta) -> Path:
-    """Generate the controller into a cache folder keyed by its content and build the C
-    harness against it with make; returns the executable (reused when nothing changed)."""
-    files = codegen.generate_files(design, delta)
-    hdir = harness_dir()
-    key = hashlib.sha256()
-    for rel in sorted(files):
-        key.update(rel.encode() + b"\0" + files[rel])
-    key.update((hdir / "tfcbf_harness.c").read_bytes() + (hdir / "Makefile").read_bytes())
-    cache = Path(os.environ.get("TFCBF_CACHE", Path.home() / ".cache" / "tfcbf_gen"))
-    root = cache / f"{design.spec.name}-{key.hexdigest()[:16]}"
-    exe = root / "build" / "harness"
-    if exe.is_file():
-        return exe
-    src = root / design.spec.name
-    codegen.write_folder(files, src)
-    try:
-        proc = subprocess.run(["make", "-s", "-C", str(hdir), f"GEN={src}",
-                               f"NAME={design.spec.name}", f"BUILD={root / 'build'}"],
-                              capture_output=True, text=True)
-    except FileNotFoundError:
-        raise EnvironmentProblem("the C backend needs make and a C compiler; make is not "
-                                 "installed (scripts/setup.sh installs both)") from None
-    if proc.returncode != 0:
-        raise EnvironmentProblem(f"building the C harness failed:\n{proc.stdout}{proc.stderr}")
-    return exe
+    """The harness executable for ``design``'s controller, from the validated build cache
+    (:mod:`tfcbf_gen.harnessbuild`): reused when nothing changed, rebuilt when invalid."""
+    from .harnessbuild import build
+    return build(design.spec.name, codegen.generate_files(design, delta), harness_dir())
 
 
 def run_c(design: barrier.Design, delta, out: Path):
-    """Run the C closed loop; writes the CSV to ``out`` and returns it as a Table."""
+    """Run the C closed loop; writes the CSV to ``out`` atomically (:mod:`tfcbf_gen.fsio`:
+    the harness writes to stdout, into an exclusive temporary) and returns it as a Table."""
+    from .fsio import atomic_file
     from .trajio import read_csv
     exe = build_harness(design, delta)
-    if out.is_dir():
-        raise TfcbfError(f"{out} is a directory; give a file name for the trajectory CSV")
-    tmp = out.with_name(f".{out.name}.tmp")
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_file(out, "trajectory CSV") as fh:
         try:
-            proc = subprocess.run([str(exe), str(tmp)], capture_output=True, text=True)
+            proc = subprocess.run([str(exe), "-"], stdout=fh, stderr=subprocess.PIPE, text=True)
         except OSError as exc:  # e.g. a damaged executable in the cache
             raise EnvironmentProblem(f"cannot run the C harness {exe}: "
                                      f"{exc.strerror or exc}") from None
+        if proc.returncode == -2:  # SIGINT reached the harness too
+            raise KeyboardInterrupt
         if proc.returncode == HARNESS_DIVERGED:
             raise Diverged(f"the C closed loop diverged: {proc.stderr.strip()}")
         if proc.returncode != 0:
-            raise EnvironmentProblem(f"the C harness failed: {proc.stderr.strip()}")
-        os.replace(tmp, out)
-    except OSError as exc:
-        raise output_error(exc, out, "the trajectory CSV") from None
-    finally:
-        tmp.unlink(missing_ok=True)
+            raise EnvironmentProblem("the C harness failed: " + (proc.stderr.strip() or (
+                f"killed by signal {-proc.returncode}" if proc.returncode < 0 else
+                f"exit status {proc.returncode}, no message")))
     return read_csv(out)

@@ -169,18 +169,26 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     default_name = getattr(args, "spec", None) or getattr(args, "trajectory", None)
+    from . import interrupt
+    interrupt.install()
     try:
         return args.run(args)
-    except SpecError as exc:
-        sys.stderr.write(exc.render(exc.filename or default_name) + "\n")
-        return 2
     except TfcbfError as exc:
+        if interrupt.requested():  # a failure caused by a swallowed Ctrl-C
+            sys.stderr.write("interrupted\n")
+            return 130
+        if isinstance(exc, SpecError):
+            sys.stderr.write(exc.render(exc.filename or default_name) + "\n")
+            return 2
         sys.stderr.write(f"{exc.filename or default_name}: error: {exc}\n")
         return exc.exit_code
     except KeyboardInterrupt:
         sys.stderr.write("interrupted\n")
         return 130
     except Exception as exc:  # noqa: BLE001 - the user gets one line, never a traceback
+        if interrupt.requested():  # a Ctrl-C that a C extension turned into another error
+            sys.stderr.write("interrupted\n")
+            return 130
         if os.environ.get("TFCBF_DEBUG"):
             raise
         sys.stderr.write(f"{default_name}: internal error: {type(exc).__name__}: {exc} "

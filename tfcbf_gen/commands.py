@@ -145,5 +145,10 @@ def plot(trajectory, spec_path, out) -> int:
     if spec is not None:
         _check_columns(table, spec, str(trajectory))
     design = api.build(spec) if spec else None
+    t = table.column("t")
+    if spec is not None and (t[0] > 0.0 or t[-1] < spec.horizon * (1.0 - 1e-12)):
+        sys.stderr.write(f"warning: {trajectory} covers t = {t[0]:g} .. {t[-1]:g} s, not the "
+                         f"spec's 0 .. {spec.horizon:g} s; the figures show only that span and "
+                         "say nothing about the rest\n")
     _plot(table, design, api.deltas(design) if design else {}, Path(out))
     return 0

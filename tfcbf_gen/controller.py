@@ -57,10 +57,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .barrier import AgentBarrier
-from .errors import TfcbfError
 from .fastfn import Evaluator
 from .models import dynamics_function
-from .qp import make_qp
+from .qp import (STATUS_ERR_NONFINITE, STATUS_ERR_OVERFLOW, STATUS_ERR_TIME, STATUS_MESSAGES,
+                 QPError, make_qp)
 from .status import Status
 
 STATUS_OK = Status.OK
@@ -69,12 +69,16 @@ STATUS_INACTIVE = Status.INACTIVE
 
 
 def rho(r: float, alpha: float, beta: float, g1: float, g2: float) -> float:
-    """The fixed-time term of eq. (rho), with sgn(0) = 0."""
-    if r > 0.0:
-        return alpha * math.pow(r, g1) + beta * math.pow(r, g2)
-    if r < 0.0:
-        s = -r
-        return -(alpha * math.pow(s, g1) + beta * math.pow(s, g2))
+    """The fixed-time term of eq. (rho), with sgn(0) = 0; +-inf where C's pow overflows
+    (Python's math.pow raises instead)."""
+    try:
+        if r > 0.0:
+            return alpha * math.pow(r, g1) + beta * math.pow(r, g2)
+        if r < 0.0:
+            s = -r
+            return -(alpha * math.pow(s, g1) + beta * math.pow(s, g2))
+    except OverflowError:
+        return math.inf if r > 0.0 else -math.inf
     return 0.0
 
 
@@ -181,9 +185,13 @@ class Controller:
 
     def step(self, xbar: np.ndarray, t: float) -> StepResult:
         b = self.barrier
+        if not math.isfinite(t) or not np.all(np.isfinite(xbar)):  # as the C step's entry
+            raise QPError(f"agent {b.agent.name} at t = {t}: non-finite time or state",
+                          STATUS_ERR_NONFINITE)
+        if t < 0.0:
+            raise QPError(f"agent {b.agent.name}: t = {t} < 0; the controller is defined for "
+                          "t >= 0", STATUS_ERR_TIME)
         mask = b.mask(t)
-        if not math.isfinite(t):
-            raise TfcbfError(f"agent {b.agent.name}: the time t = {t} is not finite")
         if not mask.any():  # task discharged: the input closest to 0 in the box
             if self.safety is not None:  # the hard rows still hold; the task row is void
                 u, eps, status = self.safety.solve(self, xbar, t, [0.0] * self.m, 0.0)
@@ -192,9 +200,16 @@ class Controller:
             u0 = [lo if lo > 0.0 else (hi if hi < 0.0 else 0.0) for lo, hi in zip(self.lb, self.ub)]
             return StepResult(np.array(u0), 0.0, math.inf, np.zeros(b.nbar), STATUS_INACTIVE)
         row = self.task_row(xbar, t, mask)
-        if self.safety is not None:  # the task row and the hard rows, one QP
-            u, eps, status = self.safety.solve(self, xbar, t, row.a, row.c)
-            return StepResult(u, eps, row.H, row.dH_dxbar, status)
-        sol = self.solve(row)
+        try:
+            if self.safety is not None:  # the task row and the hard rows, one QP
+                u, eps, status = self.safety.solve(self, xbar, t, row.a, row.c)
+                return StepResult(u, eps, row.H, row.dH_dxbar, status)
+            sol = self.solve(row)
+        except QPError as exc:  # the inputs were finite: a non-finite value is an overflow
+            if exc.status != STATUS_ERR_NONFINITE:
+                raise
+            what = STATUS_MESSAGES[STATUS_ERR_OVERFLOW]
+            raise QPError(f"agent {b.agent.name} at t = {t}: {what} (H = {row.H!r}, "
+                          f"c = {row.c!r})", STATUS_ERR_OVERFLOW) from None
         return StepResult(np.asarray(sol.u, dtype=float), float(sol.eps), row.H, row.dH_dxbar,
                           STATUS_OK)

@@ -12,6 +12,7 @@ from pathlib import Path
 from . import analysis, api, c_harness, design_report
 from . import columns as schema
 from .jsonio import to_json
+from .errors import TfcbfError
 from .printer import format_number, to_text
 
 # Python vs C closed-loop tolerances, on every column of the trajectory (t, x, u, H, eps):
@@ -195,9 +196,14 @@ def compare_data(spec, qp: str = "tiny") -> dict:
     design = api.build(spec)
     spec = design.spec
     d = api.deltas(design, "tiny")
-    py = run(design, {k: v.value for k, v in d.items()}, qp)
+    py = run(design, {k: v.value for k, v in d.items()}, qp, progress="Python closed loop")
     with tempfile.TemporaryDirectory() as tmp:
         c = c_harness.run_c(design, d, Path(tmp) / "c.csv")
+    ct = c.column("t")
+    if len(ct) != len(py.t):  # differing times are a deviation of column t, judged below
+        raise TfcbfError(f"the C trajectory has {len(ct)} samples to t = {ct[-1]:g} s, the "
+                         f"Python one {len(py.t)} to t = {py.t[-1]:g} s; refusing to compare "
+                         "runs that do not cover the same times")
 
     def worst(diff) -> float:  # a NaN on either side is an infinite deviation, not none
         diff = np.abs(diff)
@@ -246,9 +252,13 @@ def robustness_text(result) -> str:
     """The text of ``tfcbf-gen robustness`` for the result of :func:`api.robustness`."""
     lines = []
     for name, r in result.items():
-        lines.append(f"agent {name}: robustness {r.robustness:.6g} "
-                     f"({'satisfied' if r.satisfied else 'violated'})")
-        lines += [f"  {o.robustness:12.6g}  {o.text}" for o in r.operators]
+        if r.satisfied is None:
+            lines.append(f"agent {name}: robustness undetermined ({r.reason})")
+        else:
+            lines.append(f"agent {name}: robustness {r.robustness:.6g} "
+                         f"({'satisfied' if r.satisfied else 'violated'})")
+        lines += [f"  {o.robustness:12.6g}  {o.text}" if o.covered else
+                  f"  {'not covered':>12}  {o.text}" for o in r.operators]
     return "\n".join(lines)
 
 

@@ -16,15 +16,19 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 
 from .errors import SpecError
+from .fsio import ReadError, read_bytes
 from .models import Model
 from .spec_models import check_full_row_rank, read_model
 from .spec_safety import Obstacle, Safety, read_safety  # noqa: F401 (Obstacle: re-export)
 from .spec_tasks import check_tstar, operator_psis, read_task
 from .syntax import Task
-from .validate import (C_KEYWORDS, check_keys, choice, identifier, number, numbers,
-                       positive, string, table)
+from .validate import (C_KEYWORDS, RANGES, bounded, check_keys, choice, identifier, in_range,
+                       number, numbers, positive, string, table)
 
 MAX_FILE_BYTES = 1 << 20
+MAX_PERIODS = 10_000_000  # ~2.8 h of a 1 kHz loop; memory and time grow linearly
+
+
 SPEC_NAME = re.compile(r"[a-z][a-z0-9_]{0,31}")
 
 
@@ -168,12 +172,12 @@ _TOP_KEYS = {"name", "description", "time", "defaults", "barrier", "analysis", "
 def load_spec(path: str | Path) -> Spec:
     """Read, parse and check the spec at ``path``."""
     path = Path(path)
-    try:
-        data = path.read_bytes() if path.stat().st_size <= MAX_FILE_BYTES else None
-    except OSError as exc:
-        raise SpecError("", f"cannot read the file: {exc.strerror or exc}") from None
-    if data is None:
-        raise SpecError("", f"the file is larger than {MAX_FILE_BYTES} bytes")
+    try:  # a regular file only, at most MAX_FILE_BYTES read whatever stat says
+        data = read_bytes(path, MAX_FILE_BYTES, "file")
+    except ReadError as exc:
+        raise SpecError("", str(exc)) from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]  # a UTF-8 byte-order mark (some Windows editors write one)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
@@ -249,8 +253,9 @@ def _time(t: dict) -> tuple[float, float, str]:
     if dt > horizon:
         raise SpecError("time.dt", f"the period {dt} is longer than the horizon {horizon}")
     steps = horizon / dt
-    if steps > 10_000_000:  # also catches an overflow to inf
-        raise SpecError("time.dt", f"{steps:.3g} periods; the limit is 10,000,000")
+    if steps > MAX_PERIODS:  # also catches an overflow to inf
+        raise SpecError("time.dt", f"{steps:.3g} periods; the limit is {MAX_PERIODS:,} "
+                                   "(memory and run time grow with it)")
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise SpecError("time.dt", f"the horizon {horizon} is not a whole number of periods "
                                    f"of {dt} s")
@@ -311,6 +316,12 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
                 values[key] = ws
             else:
                 values[key] = positive(v, w)
+    for key, v in values.items():
+        if key in RANGES and key in t:
+            w = f"{where}.{key}"
+            for i, x in enumerate(v if isinstance(v, tuple) else (v,)):
+                if x is not None:
+                    in_range(x, key, f"{w}[{i}]" if isinstance(v, tuple) else w)
     values["given"] = frozenset(given)
     return Tuning(**values)
 
@@ -359,6 +370,9 @@ def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
                                     for i, x in enumerate(numbers(v, w)))
             else:
                 values[key] = positive(v, w, strict=False)
+    for key, v in values.items():
+        if key in RANGES and key in t and isinstance(v, float):
+            in_range(v, key, f"{where}.{key}")
     values["given"] = frozenset(given)
     return BarrierOptions(**values)
 
@@ -379,8 +393,9 @@ def _analysis(t: dict) -> Analysis:
         check_keys(d, "analysis.domain", {"lower", "upper"})
         if "lower" not in d or "upper" not in d:
             raise SpecError("analysis.domain", "needs both 'lower' and 'upper'")
-        lo = numbers(d["lower"], "analysis.domain.lower")
-        hi = numbers(d["upper"], "analysis.domain.upper", len(lo))
+        lo = bounded(numbers(d["lower"], "analysis.domain.lower"), "analysis.domain.lower")
+        hi = bounded(numbers(d["upper"], "analysis.domain.upper", len(lo)),
+                     "analysis.domain.upper")
         for i, (l, h) in enumerate(zip(lo, hi)):
             if not l < h:
                 raise SpecError(f"analysis.domain.upper[{i}]", f"must exceed lower[{i}] = {l}")
@@ -411,8 +426,9 @@ def _analysis(t: dict) -> Analysis:
 def _coupling(t: dict) -> Coupling:
     check_keys(t, "coupling", {"model", "gain", "sigma"})
     model = choice(t.get("model", "none"), "coupling.model", ("none", "repulsion"))
-    gain = positive(t.get("gain", 0.3), "coupling.gain", strict=False)
-    sigma = positive(t.get("sigma", 0.5), "coupling.sigma")
+    gain = in_range(positive(t.get("gain", 0.3), "coupling.gain", strict=False), "gain",
+                    "coupling.gain")
+    sigma = in_range(positive(t.get("sigma", 0.5), "coupling.sigma"), "sigma", "coupling.sigma")
     return Coupling(model, gain, sigma)
 
 
@@ -441,7 +457,7 @@ def _agents(raw: list, constants, tuning: Tuning, barrier: BarrierOptions,
         where = f"agents[{i}]"
         if "x0" not in a:
             raise SpecError(f"{where}.x0", "missing: the initial state")
-        x0 = numbers(a["x0"], f"{where}.x0", model.n)
+        x0 = bounded(numbers(a["x0"], f"{where}.x0", model.n), f"{where}.x0")
         t = _tuning(a, where, tuning)
         if isinstance(t.input_weight, tuple) and len(t.input_weight) != model.m:
             raise SpecError(f"{where}.input_weight", f"expected {model.m} weights (one per "
@@ -477,8 +493,8 @@ def _bounds(a: dict, where: str, m: int) -> tuple[tuple[float, ...], tuple[float
             raise SpecError(f"{where}.u_max", f"a scalar u_max bounds |u_i| and must be > 0, "
                                               f"got {hi[0]!r}")
         lo = tuple(-x for x in hi)
-    lo = lo or (-math.inf,) * m
-    hi = hi or (math.inf,) * m
+    hi = bounded(hi, f"{where}.u_max") if hi else (math.inf,) * m
+    lo = bounded(lo, f"{where}.u_min") if lo else (-math.inf,) * m
     for i, (l, h) in enumerate(zip(lo, hi)):
         if l > h:
             raise SpecError(f"{where}.u_max", f"u_max[{i}] = {h} is below u_min[{i}] = {l}")

@@ -12,6 +12,23 @@
  * tfcbf_step.c) and solves the QP exactly with tfcbf_step_solve() (tfcbf_qp.h).  The same
  * arithmetic, in the same order, is in tfcbf_gen/controller.py; the closed loops agree bit
  * for bit.
+ *
+ * Statuses of a generated step function <name>_<agent>_step(xbar, t, u, eps, H), checked
+ * in this order at its entry:
+ *   TFCBF_ERR_ARG        a NULL pointer;
+ *   TFCBF_ERR_NONFINITE  t or any entry of xbar is NaN or infinite (whatever t is, also
+ *                        after every task is discharged, and also for a neighbour's state
+ *                        that only discharged terms read);
+ *   TFCBF_ERR_TIME       t < 0 (the barrier is designed for t >= 0 only);
+ *   TFCBF_INACTIVE       every term is discharged (t beyond the last switching instant):
+ *                        u = the point of the box closest to 0, eps = 0, H = +inf;
+ * then, with every input finite:
+ *   TFCBF_ERR_OVERFLOW   H, dH/dt, rho(H) or the QP overflowed (e.g. a huge |H| far from
+ *                        the design range); u and eps are not a valid answer;
+ *   TFCBF_ERR_EVAL       a CasADi function failed;
+ *   TFCBF_OK             u, eps solve the QP (tfcbf_qp.h), H is the barrier value.
+ * A discharged term cannot influence H, however large its h: it enters the smooth minimum
+ * as the constant 1e20 (BIG in tfcbf_gen/barrier.py), not as h + 1e20.
  */
 #ifndef TFCBF_STEP_H
 #define TFCBF_STEP_H

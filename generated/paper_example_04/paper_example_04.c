@@ -91,11 +91,22 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real vv;
     tfcbf_real wsum;
     int i;
+    int status;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
+       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
+    }
+    for (i = 0; i < 9; ++i) {
+        if (!TFCBF_ISFINITE(xbar[i])) {
+            return TFCBF_ERR_NONFINITE;
+        }
+    }
+    if (t < TFCBF_R(0.0)) {
+        return TFCBF_ERR_TIME;
     }
     i = paper_example_04_r1_eval(xbar, t, H, dH_dx, dt_L, f, g);
     if (i == TFCBF_INACTIVE) {
@@ -112,8 +123,8 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         return i;
     }
     i = tfcbf_step_row(&paper_example_04_r1_config, *H, dH_dx, dt_L[0], f, g, work, &c);
-    if (i != TFCBF_OK) {
-        return i;
+    if (i != TFCBF_OK) { /* every input was finite: a non-finite H or row is an overflow */
+        return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
     }
     if (paper_example_04_r1_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
@@ -121,7 +132,8 @@ int paper_example_04_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         wsum = tfcbf_step_directions(&paper_example_04_r1_config, work, g, &vv);
         c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_04_r1_config.dt, paper_example_04_r1_config.theta);
     }
-    return tfcbf_step_solve(&paper_example_04_r1_config, work, c, work + 3, u, eps);
+    status = tfcbf_step_solve(&paper_example_04_r1_config, work, c, work + 3, u, eps);
+    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }
 
 /* ---- agent r2 ------------------------------------------------------------------- */
@@ -201,11 +213,22 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real vv;
     tfcbf_real wsum;
     int i;
+    int status;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
+       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
+    }
+    for (i = 0; i < 9; ++i) {
+        if (!TFCBF_ISFINITE(xbar[i])) {
+            return TFCBF_ERR_NONFINITE;
+        }
+    }
+    if (t < TFCBF_R(0.0)) {
+        return TFCBF_ERR_TIME;
     }
     i = paper_example_04_r2_eval(xbar, t, H, dH_dx, dt_L, f, g);
     if (i == TFCBF_INACTIVE) {
@@ -222,8 +245,8 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         return i;
     }
     i = tfcbf_step_row(&paper_example_04_r2_config, *H, dH_dx, dt_L[0], f, g, work, &c);
-    if (i != TFCBF_OK) {
-        return i;
+    if (i != TFCBF_OK) { /* every input was finite: a non-finite H or row is an overflow */
+        return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
     }
     if (paper_example_04_r2_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
@@ -231,7 +254,8 @@ int paper_example_04_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         wsum = tfcbf_step_directions(&paper_example_04_r2_config, work, g, &vv);
         c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_04_r2_config.dt, paper_example_04_r2_config.theta);
     }
-    return tfcbf_step_solve(&paper_example_04_r2_config, work, c, work + 3, u, eps);
+    status = tfcbf_step_solve(&paper_example_04_r2_config, work, c, work + 3, u, eps);
+    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }
 
 /* ---- agent r3 ------------------------------------------------------------------- */
@@ -311,11 +335,22 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
     tfcbf_real vv;
     tfcbf_real wsum;
     int i;
+    int status;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
+    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
+       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
     if (!TFCBF_ISFINITE(t)) {
         return TFCBF_ERR_NONFINITE;
+    }
+    for (i = 0; i < 9; ++i) {
+        if (!TFCBF_ISFINITE(xbar[i])) {
+            return TFCBF_ERR_NONFINITE;
+        }
+    }
+    if (t < TFCBF_R(0.0)) {
+        return TFCBF_ERR_TIME;
     }
     i = paper_example_04_r3_eval(xbar, t, H, dH_dx, dt_L, f, g);
     if (i == TFCBF_INACTIVE) {
@@ -332,8 +367,8 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         return i;
     }
     i = tfcbf_step_row(&paper_example_04_r3_config, *H, dH_dx, dt_L[0], f, g, work, &c);
-    if (i != TFCBF_OK) {
-        return i;
+    if (i != TFCBF_OK) { /* every input was finite: a non-finite H or row is an overflow */
+        return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
     }
     if (paper_example_04_r3_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
         /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
@@ -341,6 +376,7 @@ int paper_example_04_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u
         wsum = tfcbf_step_directions(&paper_example_04_r3_config, work, g, &vv);
         c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_04_r3_config.dt, paper_example_04_r3_config.theta);
     }
-    return tfcbf_step_solve(&paper_example_04_r3_config, work, c, work + 3, u, eps);
+    status = tfcbf_step_solve(&paper_example_04_r3_config, work, c, work + 3, u, eps);
+    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }
 
