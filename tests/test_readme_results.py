@@ -331,8 +331,8 @@ def test_claim_figure_dashed_line_is_the_exact_level(tmp_path, monkeypatch):
     monkeypatch.setattr(plots, "_barriers", capture)
     commands.simulate(str(path), backend="python", qp="tiny", output=str(tmp_path / "t.csv"),
                       plots=str(tmp_path / "plots"))
-    from tfcbf_gen.spec import load_spec
-    design = build(load_spec(path))
+    import tfcbf_gen
+    design = tfcbf_gen.build(path)  # the design the command simulated (the design step's)
     (fig,) = figures
     for ax, ab in zip(fig.axes, design.agents):
         n = ab.agent.name

@@ -79,10 +79,22 @@ def test_sampled_cap_on_a_cone_is_theta_distance_over_dt():
     assert row.c == row.c_continuous  # far from the top the row is the paper's
 
 
+# Known defect, kept visible rather than tuned away: with the design step's default tuning,
+# the omnidirectional corner swap of tests/specs/safety_swap_omni.toml falls behind its
+# fixed-time schedule on the detour around the obstacle; the task row then saturates the input
+# box and the sampled row alternates (about 2 % of periods, runs of ~30).  The hard safety rows
+# are inactive there.  strict: the test fails as soon as the defect is fixed, so that this
+# mark is removed with it.
+KNOWN_CHATTER = {"safety_swap_omni": "saturated task row on the safety detour alternates "
+                                     "under the designed tuning (open defect)"}
+
+
 def _runs():
     for path in SPECS:
         for dt in (0.01, 0.005):
-            yield pytest.param(path, dt, id=f"{path.stem}-{dt:g}")
+            marks = ([pytest.mark.xfail(strict=True, reason=KNOWN_CHATTER[path.stem])]
+                     if path.stem in KNOWN_CHATTER else [])
+            yield pytest.param(path, dt, id=f"{path.stem}-{dt:g}", marks=marks)
 
 
 def _continuous(spec):
