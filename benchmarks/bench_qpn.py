@@ -8,7 +8,7 @@ generated step per extra hard row.
 Instances: every QP of the safety closed loops (tests/specs/safety_swap*.toml) that the
 one-row fast path could not answer (the multi-row solver ran), and random feasible
 instances per row count (tests/qpn_family.py).  DAQP is built from its C sources (DIR:
-a checkout of github.com/darnstrom/daqp; default: the fetched mirror, else skipped).
+a checkout or bare mirror of github.com/darnstrom/daqp; without it DAQP is skipped).
 Times are medians of per-solve means over passes (one process at a time on a shared
 machine: compare the ratios within one run).  Accuracy: max |u - u_exact| over the
 instances, with u_exact from tfcbf_qpn (whose KKT residuals tests/test_qpn.py checks).
@@ -38,7 +38,6 @@ SPECS = [ROOT / "tests" / "specs" / "safety_swap.toml",
          ROOT / "tests" / "specs" / "safety_swap_omni.toml"]
 RUNTIME = ROOT / "tfcbf_gen" / "runtime"
 CFLAGS = ["-O2", "-std=c99", "-ffp-contract=off"]
-DAQP_MIRROR = Path("/work/.mirror/darnstrom+daqp/repo")
 
 
 # ------------------------------------------------------------------ instances
@@ -99,8 +98,10 @@ def build_own(out: Path) -> Path:
     return exe
 
 
-def build_daqp(out: Path, daqp: Path) -> Path | None:
+def build_daqp(out: Path, daqp: Path | None) -> Path | None:
     """DAQP from its sources (git tree at ``daqp``: a bare mirror is read with git)."""
+    if daqp is None:
+        return None
     src = out / "daqp_src"
     if not src.is_dir():
         if (daqp / "src").is_dir():
@@ -273,7 +274,8 @@ def step_cost(out: Path, batches: int) -> list[dict]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--daqp", type=Path, default=DAQP_MIRROR)
+    ap.add_argument("--daqp", type=Path, default=None,
+                    help="a DAQP source tree or bare git mirror (default: DAQP is skipped)")
     args = ap.parse_args(argv)
     batches = 5 if args.quick else 51
     out = BUILD / "qpn"
