@@ -57,6 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .barrier import AgentBarrier
+from .errors import TfcbfError
 from .fastfn import Evaluator
 from .models import dynamics_function
 from .qp import (STATUS_ERR_NONFINITE, STATUS_ERR_OVERFLOW, STATUS_ERR_TIME, STATUS_MESSAGES,
@@ -102,6 +103,8 @@ class TaskRow:
     H: float
     dH_dxbar: np.ndarray
     c_continuous: float  # the paper's (CLF) right-hand side before the sampled cap
+    f: list[float]  # f_k(x_k) and g_k(x_k) (n x m, column-major) the row was formed with
+    g: list[float]
 
 
 @dataclass(frozen=True)
@@ -177,7 +180,7 @@ class Controller:
                 vv += s * s
             L = float(self._curv(xbar, t, mask)[3][0])
             cs = sampled_cap(c, w, vv, L, self.dt, self.theta)
-        return TaskRow(a, cs, H, dbar, c)
+        return TaskRow(a, cs, H, dbar, c, f, g)
 
     def solve(self, row: TaskRow):
         """The exact QP on the task row (kept apart from forming the row)."""
@@ -194,7 +197,9 @@ class Controller:
         mask = b.mask(t)
         if not mask.any():  # task discharged: the input closest to 0 in the box
             if self.safety is not None:  # the hard rows still hold; the task row is void
-                u, eps, status = self.safety.solve(self, xbar, t, [0.0] * self.m, 0.0)
+                f_, g_ = self._dynamics(xbar[b.own])
+                u, eps, status = self.safety.solve(self, xbar, t, [0.0] * self.m, 0.0,
+                                                   f_.tolist(), g_.tolist())
                 status = STATUS_INACTIVE if status == STATUS_OK else status
                 return StepResult(u, eps, math.inf, np.zeros(b.nbar), status)
             u0 = [lo if lo > 0.0 else (hi if hi < 0.0 else 0.0) for lo, hi in zip(self.lb, self.ub)]
@@ -202,7 +207,7 @@ class Controller:
         row = self.task_row(xbar, t, mask)
         try:
             if self.safety is not None:  # the task row and the hard rows, one QP
-                u, eps, status = self.safety.solve(self, xbar, t, row.a, row.c)
+                u, eps, status = self.safety.solve(self, xbar, t, row.a, row.c, row.f, row.g)
                 return StepResult(u, eps, row.H, row.dH_dxbar, status)
             sol = self.solve(row)
         except QPError as exc:  # the inputs were finite: a non-finite value is an overflow

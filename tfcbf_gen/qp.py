@@ -219,10 +219,21 @@ def _isfinite(x: float) -> bool:
 
 
 def _check(m, a, c, q, p, lb, ub, un) -> int:
-    if not (_isfinite(c) and _isfinite(p)):
+    if not _isfinite(c):
         return STATUS_ERR_NONFINITE
     for i in range(m):
-        if not (_isfinite(a[i]) and _isfinite(q[i]) and _isfinite(un[i])):
+        if not _isfinite(a[i]):
+            return STATUS_ERR_NONFINITE
+    return check_weights_box(m, q, p, lb, ub, un)
+
+
+def check_weights_box(m, q, p, lb, ub, un) -> int:
+    """``tfcbf_qp_check_weights_box``: the checks every exact QP shares, after its rows:
+    finite weights and nominal input, then weights > 0, then a non-empty box."""
+    if not _isfinite(p):
+        return STATUS_ERR_NONFINITE
+    for i in range(m):
+        if not (_isfinite(q[i]) and _isfinite(un[i])):
             return STATUS_ERR_NONFINITE
     if not p > 0.0:
         return STATUS_ERR_WEIGHT
@@ -253,7 +264,7 @@ def _overflow() -> QPError:
     return QPError(f"QP failed: {STATUS_MESSAGES[STATUS_ERR_OVERFLOW]}", STATUS_ERR_OVERFLOW)
 
 
-def _floats(x, m: int, name: str) -> list[float]:
+def floats(x, m: int, name: str) -> list[float]:
     """x as a list of m Python floats; a scalar is broadcast."""
     arr = np.asarray(x, dtype=float)
     if arr.ndim == 0:
@@ -270,10 +281,10 @@ def _prepare(a, c, q, p, lb, ub, unom):
         raise QPError(f"a must be a non-empty vector, got shape {a_arr.shape}", STATUS_ERR_ARG)
     m = a_arr.shape[0]
     av = a_arr.tolist()
-    qv = _floats(q, m, "q")
-    lbv = _floats(lb, m, "lb")
-    ubv = _floats(ub, m, "ub")
-    unv = [0.0] * m if unom is None else _floats(unom, m, "unom")
+    qv = floats(q, m, "q")
+    lbv = floats(lb, m, "lb")
+    ubv = floats(ub, m, "ub")
+    unv = [0.0] * m if unom is None else floats(unom, m, "unom")
     cf, pf = float(c), float(p)
     st = _check(m, av, cf, qv, pf, lbv, ubv, unv)
     if st != STATUS_OK:

@@ -34,8 +34,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .qpn_factor import DEP, TOL, _Factor, _Problem  # noqa: F401 (TOL: re-export)
-from .qp import (STATUS_ERR_ARG, STATUS_ERR_BOUNDS, STATUS_ERR_NONFINITE, STATUS_ERR_NUMERIC,
-                 STATUS_ERR_WEIGHT, STATUS_MESSAGES, STATUS_OK, QPError, solve_tiny)
+from .qp import (STATUS_ERR_ARG, STATUS_ERR_NONFINITE, STATUS_ERR_NUMERIC, STATUS_MESSAGES,
+                 STATUS_OK, QPError, check_weights_box, floats, solve_tiny)
 
 STATUS_INFEASIBLE = 2  # TFCBF_QPN_INFEASIBLE
 INFEASIBLE_MESSAGE = "ok, hard rows infeasible within the input box: least-violation input"
@@ -196,25 +196,9 @@ def _setup(m, r, fallback, A, c, q, p, lb, ub, un) -> _Problem:
 
 def _check(m, r, A, c, q, p, lb, ub, un) -> int:
     fin = (lambda x: -_INF < x < _INF)
-    if not fin(p) or not all(fin(x) for x in A) or not all(fin(x) for x in c):
+    if not all(fin(x) for x in A) or not all(fin(x) for x in c):
         return STATUS_ERR_NONFINITE
-    if not all(fin(q[i]) and fin(un[i]) for i in range(m)):
-        return STATUS_ERR_NONFINITE
-    if not p > 0.0 or not all(q[i] > 0.0 for i in range(m)):
-        return STATUS_ERR_WEIGHT
-    for i in range(m):
-        if not lb[i] <= ub[i] or lb[i] >= _INF or ub[i] <= -_INF:
-            return STATUS_ERR_BOUNDS
-    return STATUS_OK
-
-
-def _vector(x, m, name):
-    arr = np.asarray(x, dtype=float)
-    if arr.ndim == 0:
-        return [float(arr)] * m
-    if arr.shape != (m,):
-        raise QPError(f"{name} has shape {arr.shape}, expected ({m},)", STATUS_ERR_ARG)
-    return arr.tolist()
+    return check_weights_box(m, q, p, lb, ub, un)
 
 
 def solve_rows(A, c, q, p, lb, ub, unom=None) -> RowsSolution:
@@ -228,9 +212,9 @@ def solve_rows(A, c, q, p, lb, ub, unom=None) -> RowsSolution:
     rows, m = A_arr.shape
     r = rows - 1
     Av = A_arr.ravel().tolist()
-    cv = _vector(c, rows, "c")
-    qv, lbv, ubv = (_vector(x, m, n) for x, n in ((q, "q"), (lb, "lb"), (ub, "ub")))
-    unv = [0.0] * m if unom is None else _vector(unom, m, "unom")
+    cv = floats(c, rows, "c")
+    qv, lbv, ubv = (floats(x, m, n) for x, n in ((q, "q"), (lb, "lb"), (ub, "ub")))
+    unv = [0.0] * m if unom is None else floats(unom, m, "unom")
     pf = float(p)
     st = _check(m, r, Av, cv, qv, pf, lbv, ubv, unv)
     if st != STATUS_OK:

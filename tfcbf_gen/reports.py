@@ -8,12 +8,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from . import analysis, api, c_harness, design_report
 from . import columns as schema
 from .jsonio import to_json
 from .errors import TfcbfError
 from .printer import format_number, to_text
+
+if TYPE_CHECKING:  # pragma: no cover - annotations only
+    from .spec import Spec
 
 # Python vs C closed-loop tolerances, on every column of the trajectory (t, x, u, H, eps):
 # with the exact QP on both sides the two loops are the same floating-point computation, so

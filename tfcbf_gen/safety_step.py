@@ -26,10 +26,10 @@ class SafetyStep:
                              "exact QP (drop --qp osqp)")
         self.last_h: list[float] = []
 
-    def solve(self, ctrl, xbar, t, a, c):
-        """(u, eps, status) for the task row (a, c) plus the hard rows at (xbar, t)."""
-        f_, g_ = ctrl._dynamics(xbar[ctrl.barrier.own])
-        A, cs, h = self.evaluate(xbar, t, f_.tolist(), g_.tolist())
+    def solve(self, ctrl, xbar, t, a, c, f, g):
+        """(u, eps, status) for the task row (a, c) plus the hard rows at (xbar, t); ``f``,
+        ``g`` are the agent's dynamics at x_k, as the task row used them."""
+        A, cs, h = self.evaluate(xbar, t, f, g)
         self.last_h = h
         m = self.m
         sol = ctrl.qp.solve(a, c, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub)

@@ -120,7 +120,7 @@ def conflicts(spec: Spec, preps: dict[str, PreparedAgent]) -> tuple[Conflict, ..
         lo, hi = domain_box(spec, group)
         rows = []  # (agent, text, kind, t*, s, h, sup h)
         for name in group:
-            agent, prep = spec.agent(name), preps[name]
+            prep = preps[name]
             backend = CasadiBackend(SMOOTHING)
             for term, e, r in zip(prep.terms, prep.exprs, prep.r):
                 rows.append((name, term.text, term.kind, term.tstar, term.deactivation,

@@ -62,6 +62,8 @@
 #ifndef TFCBF_QP_H
 #define TFCBF_QP_H
 
+#include <stddef.h>
+
 #include "tfcbf_types.h"
 
 /* Number of tfcbf_real entries of the work array for m inputs. */
@@ -95,6 +97,42 @@ int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
                    const tfcbf_real *lb, const tfcbf_real *ub,
                    const tfcbf_real *unom, tfcbf_real *work,
                    tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam);
+
+/*
+ * The input checks every exact QP shares once its rows are checked: q, p and unom
+ * (NULL means 0) finite (TFCBF_ERR_NONFINITE), then p > 0 and q_i > 0
+ * (TFCBF_ERR_WEIGHT), then lb_i <= ub_i, lb_i < +inf, ub_i > -inf (TFCBF_ERR_BOUNDS).
+ * Returns TFCBF_OK or the first failing status, in that order. Inline: it runs on
+ * every step, and an out-of-line call would cost the M4 step its budget.
+ */
+static inline int tfcbf_qp_check_weights_box(int m, const tfcbf_real *q, tfcbf_real p,
+                                             const tfcbf_real *lb, const tfcbf_real *ub,
+                                             const tfcbf_real *unom)
+{
+    int i;
+    if (!TFCBF_ISFINITE(p)) {
+        return TFCBF_ERR_NONFINITE;
+    }
+    for (i = 0; i < m; ++i) {
+        if (!TFCBF_ISFINITE(q[i]) || (unom != NULL && !TFCBF_ISFINITE(unom[i]))) {
+            return TFCBF_ERR_NONFINITE;
+        }
+    }
+    if (!(p > TFCBF_R(0.0))) {
+        return TFCBF_ERR_WEIGHT;
+    }
+    for (i = 0; i < m; ++i) {
+        if (!(q[i] > TFCBF_R(0.0))) {
+            return TFCBF_ERR_WEIGHT;
+        }
+    }
+    for (i = 0; i < m; ++i) {
+        if (!(lb[i] <= ub[i]) || lb[i] >= TFCBF_INF || ub[i] <= -TFCBF_INF) {
+            return TFCBF_ERR_BOUNDS;
+        }
+    }
+    return TFCBF_OK;
+}
 
 #ifdef __cplusplus
 }

@@ -156,29 +156,15 @@ static int tfcbf_qp_check(int m, const tfcbf_real *a, tfcbf_real c,
                           const tfcbf_real *unom)
 {
     int i;
-    if (!TFCBF_ISFINITE(c) || !TFCBF_ISFINITE(p)) {
+    if (!TFCBF_ISFINITE(c)) {
         return TFCBF_ERR_NONFINITE;
     }
     for (i = 0; i < m; ++i) {
-        if (!TFCBF_ISFINITE(a[i]) || !TFCBF_ISFINITE(q[i]) ||
-            (unom != NULL && !TFCBF_ISFINITE(unom[i]))) {
+        if (!TFCBF_ISFINITE(a[i])) {
             return TFCBF_ERR_NONFINITE;
         }
     }
-    if (!(p > TFCBF_R(0.0))) {
-        return TFCBF_ERR_WEIGHT;
-    }
-    for (i = 0; i < m; ++i) {
-        if (!(q[i] > TFCBF_R(0.0))) {
-            return TFCBF_ERR_WEIGHT;
-        }
-    }
-    for (i = 0; i < m; ++i) {
-        if (!(lb[i] <= ub[i]) || lb[i] >= TFCBF_INF || ub[i] <= -TFCBF_INF) {
-            return TFCBF_ERR_BOUNDS;
-        }
-    }
-    return TFCBF_OK;
+    return tfcbf_qp_check_weights_box(m, q, p, lb, ub, unom);
 }
 
 /*

@@ -8,6 +8,7 @@
 
 #include "tfcbf_qpn.h"
 
+#include "tfcbf_qp.h"
 #include "tfcbf_qpn_core.h"
 
 #if defined(__clang__)
@@ -19,9 +20,6 @@ static int qpn_check(int m, int r, const tfcbf_real *A, const tfcbf_real *c,
                      const tfcbf_real *ub, const tfcbf_real *unom)
 {
     int i;
-    if (!TFCBF_ISFINITE(p)) {
-        return TFCBF_ERR_NONFINITE;
-    }
     for (i = 0; i < (r + 1) * m; ++i) {
         if (!TFCBF_ISFINITE(A[i])) {
             return TFCBF_ERR_NONFINITE;
@@ -32,25 +30,7 @@ static int qpn_check(int m, int r, const tfcbf_real *A, const tfcbf_real *c,
             return TFCBF_ERR_NONFINITE;
         }
     }
-    for (i = 0; i < m; ++i) {
-        if (!TFCBF_ISFINITE(q[i]) || (unom != NULL && !TFCBF_ISFINITE(unom[i]))) {
-            return TFCBF_ERR_NONFINITE;
-        }
-    }
-    if (!(p > TFCBF_R(0.0))) {
-        return TFCBF_ERR_WEIGHT;
-    }
-    for (i = 0; i < m; ++i) {
-        if (!(q[i] > TFCBF_R(0.0))) {
-            return TFCBF_ERR_WEIGHT;
-        }
-    }
-    for (i = 0; i < m; ++i) {
-        if (!(lb[i] <= ub[i]) || lb[i] >= TFCBF_INF || ub[i] <= -TFCBF_INF) {
-            return TFCBF_ERR_BOUNDS;
-        }
-    }
-    return TFCBF_OK;
+    return tfcbf_qp_check_weights_box(m, q, p, lb, ub, unom);
 }
 
 /*
