@@ -121,8 +121,9 @@ def _blocks(b: AgentBarrier) -> list[tuple[str, int]]:
 def _eval_code(prefix: str, sampled: bool) -> dict[str, str]:
     """The barrier call of ``<prefix>_eval``: with the sampled row, ``<prefix>_curv``
     (H, dH/dx_k, dH/dt and the curvature L into ``dt_L[1]``, in one evaluation), else
-    ``<prefix>_barrier`` (``dt_L[1]`` stays 0; dH/dxbar, which the step does not need, is
-    not written: CasADi skips a null output)."""
+    ``<prefix>_barrier`` (``dt_L[1]`` is neither written nor read: the continuous row has
+    no cap; dH/dxbar, which the step does not need, is not written: CasADi skips a null
+    output)."""
     if sampled:
         return {"eval_doc": f"The sampled row: {prefix}_curv gives H, its derivatives and the"
                             "\n * curvature L (into dt_L[1]) in one evaluation.",
@@ -134,18 +135,40 @@ def _eval_code(prefix: str, sampled: bool) -> dict[str, str]:
                          f"    if ({prefix}_barrier(arg, res, iw, w, 0) != 0) {{\n"}
 
 
-def _agent_code(code: AgentCode) -> tuple[str, str]:
+def _arrays(prefix: str, arrays: dict[str, tuple[int, str]],
+            shared: dict[tuple[int, str], str]) -> dict[str, str]:
+    """Definitions and references of an agent's constant arrays (kind -> (length, literal
+    text)).  An array equal to one an earlier agent defined is not repeated: the config
+    points at the first (a team of like robots shares its weights and bounds; flash)."""
+    out = {}
+    for kind, key in arrays.items():
+        name = shared.setdefault(key, f"{prefix}_{kind}")
+        out[f"{kind}_ref"] = name
+        out[f"{kind}_array"] = (
+            f"static const tfcbf_real {name}[{key[0]}] = {{{key[1]}}};\n"
+            if name == f"{prefix}_{kind}" else f"/* {kind}: equal to {name} */\n")
+    return out
+
+
+def _agent_code(code: AgentCode, shared: dict[tuple[int, str], str]) -> tuple[str, str]:
+    """(declarations, definitions) of one agent; ``shared``: the constant arrays defined so
+    far (literal -> name), updated."""
     b, prefix = code.barrier, code.prefix
     a = b.agent
     t = a.tuning
+    data = _arrays(prefix, {"input_weight": (a.model.m, _reals(a.input_weight)),
+                            "u_min": (a.model.m, _reals(a.u_min)),
+                            "u_max": (a.model.m, _reals(a.u_max)),
+                            "deactivation": (b.p, _reals(d.term.deactivation
+                                                         for d in b.terms))}, shared)
     offsets = "".join(f"#define {prefix.upper()}_XBAR_{nb.upper()} {start}   /* {nb} block in "
                       "xbar */\n" for nb, start in _blocks(b))
     subs = dict(agent=a.name, prefix=prefix, offsets=offsets, states=", ".join(a.model.states),
                 inputs=", ".join(a.model.inputs), PREFIX=prefix.upper(), model=a.model.kind,
                 neighbours=", ".join(b.neighbours), n=a.model.n, m=a.model.m, nbar=b.nbar,
                 p=b.p, own=b.own.start, nm=a.model.n * a.model.m,
-                input_weight=_reals(a.input_weight), u_min=_reals(a.u_min),
-                u_max=_reals(a.u_max), deactivation=_reals(d.term.deactivation for d in b.terms),
+                arrays="".join(data.pop(f"{k}_array") for k in ("input_weight", "u_min", "u_max")),
+                **data,
                 terms_doc="; ".join(d.term.text for d in b.terms).replace("*/", "* /"),
                 alpha=c_real(t.alpha), beta=c_real(t.beta), gamma1=c_real(1.0 + 1.0 / t.mu),
                 gamma2=c_real(1.0 - 1.0 / t.mu), delta=c_real(code.delta.value),
@@ -154,15 +177,18 @@ def _agent_code(code: AgentCode) -> tuple[str, str]:
                 theta=c_real(t.sampled_step),
                 **_eval_code(prefix, t.constraint == "sampled"),
                 **_sizes(f"{prefix}_barrier", f"{prefix}_dyn", b.curvature.name()))
-    body = "agent.c.in"
-    if code.safety is not None:
+    parts = {"safety_data": "", "safety_eval": "", "step": "agent_step.c.in"}
+    if code.safety is not None:  # the hard rows: their data, evaluation and one QP
         rows = code.safety
         subs.update(r=rows.count, rn=rows.count * a.model.n, safety_gain=_reals(rows.gains),
                     rows_doc="; ".join(rows.labels),
                     **_sizes(f"{prefix}_barrier", f"{prefix}_dyn", b.curvature.name(),
                              rows.function.name()))
-        body = "agent_safety.c.in"
-    return (_template("agent_decl.h.in").substitute(subs), _template(body).substitute(subs))
+        parts = {"safety_data": "agent_safety_data.c.in",
+                 "safety_eval": "agent_safety_eval.c.in", "step": "agent_step_safety.c.in"}
+    subs.update({k: _template(v).substitute(subs) if v else "" for k, v in parts.items()})
+    return (_template("agent_decl.h.in").substitute(subs),
+            _template("agent.c.in").substitute(subs))
 
 
 def _team_code(design: Design, codes: list[AgentCode], plant: ca.Function) -> str:
@@ -244,7 +270,8 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     files = _casadi_files(f"{name}_fns", fns)
     plant = plant_function(spec)
     files.update(_casadi_files(f"{name}_plant", [plant], guard=False))
-    decls, bodies = zip(*(_agent_code(c) for c in codes))
+    shared: dict[tuple[int, str], str] = {}
+    decls, bodies = zip(*(_agent_code(c, shared) for c in codes))
     xbar_doc = "; ".join(f"{c.barrier.agent.name}: {', '.join(c.barrier.neighbours)}"
                          for c in codes)
     files[f"{name}.h"] = _template("controller.h.in").substitute(
@@ -276,11 +303,43 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     return files
 
 
-def _libm(*c_texts: bytes) -> list[str]:
-    """The libm functions the controller files call (through the TFCBF_ maths macros)."""
+def _libm(*c_texts: bytes) -> dict[str, list[str]]:
+    """The libm functions the controller files call (through the TFCBF_ maths macros), per
+    real type: ``{"double": [...], "float": [...]}`` (names without the ``f`` suffix).  A
+    runtime block ``#ifdef TFCBF_REAL_FLOAT ... #else ... #endif`` counts for its own build
+    only (tfcbf_rho: pow in double, exp and log in float)."""
     macros = {v: k for k, v in MATH_MACROS.items()}
-    used = set()
-    for text in c_texts:
-        used |= {macros[m] for m in re.findall(r"\b(TFCBF_[A-Z0-9]+)\(", text.decode())
-                 if m in macros}
-    return sorted(used)
+    out = {}
+    for real in ("double", "float"):
+        used = set()
+        for text in c_texts:
+            body = _branch(text.decode(), real == "float")
+            used |= {macros[m] for m in re.findall(r"\b(TFCBF_[A-Z0-9]+)\(", body)
+                     if m in macros}
+        out[real] = sorted(used)
+    return out
+
+
+def _branch(text: str, is_float: bool) -> str:
+    """``text`` without the lines of the other real type's branches of
+    ``#ifdef TFCBF_REAL_FLOAT`` / ``#ifndef TFCBF_REAL_FLOAT`` (``#else``, ``#endif``;
+    other conditionals are kept whole and only counted for nesting)."""
+    keep, stack = [], []  # stack: per open conditional, None or whether its branch is live
+    for line in text.splitlines():
+        word = line.strip().split()[:2]
+        directive = word[0] if word and word[0].startswith("#") else ""
+        if directive in ("#if", "#ifdef", "#ifndef"):
+            mine = len(word) > 1 and word[1] == "TFCBF_REAL_FLOAT" and directive != "#if"
+            stack.append((directive == "#ifdef") == is_float if mine else None)
+            continue
+        if directive == "#else" and stack and stack[-1] is not None:
+            stack[-1] = not stack[-1]
+            continue
+        if directive == "#endif" and stack:
+            stack.pop()
+            continue
+        if all(live is not False for live in stack):
+            keep.append(line)
+    return "\n".join(keep)
+
+

@@ -132,8 +132,9 @@ def _units(kind: str, names) -> list[str]:
     return [f"{n} [{table[n]}]" if n in table else n for n in names]
 
 
-def readme(design: Design, deltas: dict[str, float], libm: list[str]) -> str:
-    """Text of the folder's ``README.md``."""
+def readme(design: Design, deltas: dict[str, float], libm: dict[str, list[str]]) -> str:
+    """Text of the folder's ``README.md``; ``libm``: the maths functions each real type's
+    build calls (``{"double": [...], "float": [...]}``, without the ``f`` suffix)."""
     spec = design.spec
     name = spec.name
     agents = []
@@ -157,14 +158,15 @@ def readme(design: Design, deltas: dict[str, float], libm: list[str]) -> str:
     return Template(_template("README.md.in")).substitute(
         name=name, NAME=name.upper(), spec_file=Path(spec.path).name, dt=repr(spec.dt), horizon=repr(spec.horizon),
         agents="\n".join(agents), m4_flags=" ".join(M4_FLAGS),
-        libm=", ".join(f"`{f}`" for f in libm) or "none",
-        libm_float=", ".join(f"`{f}f`" for f in libm if f not in INLINE_FLOAT) or "none",
+        libm=", ".join(f"`{f}`" for f in libm["double"]) or "none",
+        libm_float=", ".join(f"`{f}f`" for f in libm["float"] if f not in INLINE_FLOAT)
+        or "none",
         n_agents=len(design.agents), first=design.agents[0].agent.name,
         FIRST=f"{name}_{design.agents[0].agent.name}".upper())
 
 
 def integration_files(design: Design, deltas: dict[str, float],
-                      libm: list[str]) -> dict[str, bytes]:
+                      libm: dict[str, list[str]]) -> dict[str, bytes]:
     """``README.md`` and ``example/*`` of the generated folder; ``libm``: the maths
     functions the controller calls."""
     name = design.spec.name
