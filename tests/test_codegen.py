@@ -887,3 +887,26 @@ def test_output_that_is_a_file_is_a_clean_error(small_spec_path, tmp_path):
         assert r.stdout == ""
     assert target.read_text() == "precious\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["not_a_folder"]
+
+
+def test_equal_constant_arrays_are_defined_once_and_each_config_gets_its_own_values(gen):
+    """An agent's weights, bounds and deactivation times equal to an earlier agent's are not
+    repeated (flash on a team of like robots): every array is defined once, no two with the
+    same initialiser, and each config points at an array holding its own agent's values."""
+    text = gen.files[f"{gen.name}.c"].decode()
+    defs = dict(re.findall(r"^static const tfcbf_real (\w+)\[\d+\] = \{(.*)\};$", text, re.M))
+    assert len(set(defs.values())) == len(defs), "two arrays with the same values"
+    shared = 0
+    for b in gen.design.agents:
+        a, prefix = b.agent, f"{gen.name}_{b.agent.name}"
+        config = re.search(rf"^const tfcbf_agent_config {prefix}_config = \{{(.*?)^\}};",
+                           text, re.M | re.S).group(1)
+        want = {"input_weight": a.input_weight, "u_min": a.u_min, "u_max": a.u_max,
+                "deactivation": [d.term.deactivation for d in b.terms]}
+        for kind, values in want.items():
+            ref = re.search(rf"\.{kind} = (\w+),", config).group(1)
+            assert defs[ref] == codegen._reals(values), (prefix, kind, ref)
+            shared += ref != f"{prefix}_{kind}"
+        deact = re.search(r"\.deactivation = (\w+),", config).group(1)
+        assert f"tfcbf_mask({b.p}, {deact}, t, mask)" in text  # Step C reads the same array
+    assert shared > 0  # both specs have agents with equal bounds

@@ -195,6 +195,36 @@ def test_every_firmware_file_passes_the_double_and_float_gates(folders, cc_name,
                     assert "__aeabi_dadd" not in undefined
 
 
+def test_the_readme_lists_the_libm_functions_each_build_calls(folders, tmp_path):
+    """The folder README's libm lists are those the controller objects call on the M4:
+    every libm name `nm -u` shows is listed for its build, and every listed one is called
+    or one the compiler inlines (fabs; sqrt, fmin, fmax in float).  The float build lists no
+    powf: tfcbf_rho evaluates exp(gamma log r) there."""
+    arm = cbuild.find_tool("arm-none-eabi-gcc")
+    nm = _nm(arm)
+    libm_double = DOUBLE_LIBM
+    libm_float = {f + "f" for f in DOUBLE_LIBM}
+    for name, (_, _, folder) in folders.items():
+        readme = (folder / "README.md").read_text()
+        m = re.search(r"libm functions needed: (.*?); in the float build (.*?)\n\(", readme,
+                      re.S)
+        assert m, name
+        listed = {"double": set(re.findall(r"`(\w+)`", m.group(1))),
+                  "float": set(re.findall(r"`(\w+)`", m.group(2)))}
+        assert "powf" not in listed["float"] and "pow" in listed["double"], (name, listed)
+        for real, flags, names, inline in (
+                ("double", DOUBLE_GATE, libm_double, {"fabs"}),
+                ("float", FLOAT_GATE, libm_float, {"fabsf", "sqrtf", "fminf", "fmaxf"})):
+            called = set()
+            for f in ("{n}.c", "{n}_fns.c", "tfcbf_step.c", "tfcbf_qp.c", "tfcbf_status.c"):
+                src = folder / f.format(n=name)
+                obj = tmp_path / f"{name}-{src.stem}-{real}.o"
+                cbuild.run([arm, *flags, "-O2", *M4_FLAGS, f"-I{folder}", "-c", src, "-o", obj])
+                called |= set(cbuild.run([nm, "-u", obj]).stdout.split()) & names
+            assert called <= listed[real], (name, real, called - listed[real])
+            assert listed[real] - called <= inline, (name, real, listed[real] - called)
+
+
 def test_the_nm_gate_can_fail(folders, tmp_path):
     """The same file compiled without the float macros does call double libm."""
     arm = cbuild.find_tool("arm-none-eabi-gcc")

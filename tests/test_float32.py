@@ -37,3 +37,53 @@ def test_runtime_headers_build_as_float32(cc_name, tmp_path):
                   + "typedef char tfcbf_real_is_float[sizeof(tfcbf_real) == sizeof(float) "
                   "? 1 : -1];\n")
     cbuild.compile_object(tu, tmp_path / "headers.o", cc=cc, defines=FLOAT)
+
+
+@pytest.mark.parametrize("cc_name", ["gcc", "clang"])
+def test_float_rho_is_accurate_and_needs_no_powf(cc_name, tmp_path):
+    """The float build of tfcbf_rho writes r^gamma = exp(gamma log r) (no powf: ~280
+    instructions per step and 1.9 KB of flash on a Cortex-M4F).  Against the exact value
+    (double pow of the same float inputs) each term is within its stated relative error
+    (2 |gamma log r| + 2) 2^-24, the weighted sum within that plus two roundings; the sign
+    is odd, rho(0) = 0; overflow to +inf where r^gamma1 exceeds FLT_MAX; the double build
+    still calls pow (the Python reference's operation)."""
+    import ctypes
+    import math
+
+    import numpy as np
+
+    cc = cbuild.require_compiler(cc_name)
+    src = [cbuild.RUNTIME_DIR / "tfcbf_step.c", cbuild.RUNTIME_DIR / "tfcbf_qp.c",
+           cbuild.RUNTIME_DIR / "tfcbf_status.c"]
+    lib = ctypes.CDLL(str(cbuild.build_shared(src, tmp_path / "rho.so", cc=cc, defines=FLOAT)))
+    f = lib.tfcbf_rho
+    f.argtypes = [ctypes.c_float] * 5
+    f.restype = ctypes.c_float
+    obj = cbuild.compile_object(cbuild.RUNTIME_DIR / "tfcbf_step.c", tmp_path / "step_f.o",
+                                cc=cc, defines=FLOAT, opt="-O2")
+    undefined = cbuild.undefined_symbols(obj)
+    assert "powf" not in undefined and {"expf", "logf"} <= set(undefined), undefined
+    dbl = cbuild.compile_object(cbuild.RUNTIME_DIR / "tfcbf_step.c", tmp_path / "step_d.o",
+                                cc=cc, opt="-O2")
+    assert "pow" in cbuild.undefined_symbols(dbl)
+
+    u = 2.0 ** -24
+    worst = 0.0
+    for mu in (1.5, 4.0, 11.0):
+        g1, g2 = (float(np.float32(1.0 + 1.0 / mu)), float(np.float32(1.0 - 1.0 / mu)))
+        for alpha, beta in ((1.0, 1.0), (0.37, 2.5)):
+            for r in np.geomspace(1e-6, 1e6, 241).astype(np.float32):
+                r = float(r)
+                t1, t2 = alpha * r ** g1, beta * r ** g2
+                exact = t1 + t2
+                got = f(r, alpha, beta, g1, g2)
+                assert f(-r, alpha, beta, g1, g2) == -got
+                err1 = (2.0 * abs(g1 * math.log(r)) + 2.0) * u
+                err2 = (2.0 * abs(g2 * math.log(r)) + 2.0) * u
+                bound = (t1 * err1 + t2 * err2) + 3.0 * u * exact
+                assert abs(got - exact) <= bound, (mu, alpha, r, got, exact)
+                worst = max(worst, abs(got - exact) / exact)
+    assert f(0.0, 1.0, 1.0, 1.25, 0.75) == 0.0
+    assert math.isinf(f(3e38, 1.0, 1.0, 1.25, 0.75))
+    print(f"float rho: worst relative error {worst:.2e}")
+    assert 0.0 < worst < 2e-6  # 0 would mean a double evaluation

@@ -37,7 +37,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import cbuild
-from tfcbf_gen import qp
+from tfcbf_gen import qp, validate
 from tfcbf_gen.qp import (
     OsqpQP,
     QPError,
@@ -46,6 +46,7 @@ from tfcbf_gen.qp import (
     objective,
     solve_tiny,
 )
+from tfcbf_gen.spec import load_spec
 
 INF = math.inf
 N_PER_M = 16_667
@@ -447,6 +448,30 @@ int tfcbf_test_batch(int n, int m, const tfcbf_real *a, const tfcbf_real *c,
     }
     return 0;
 }
+
+/* The same instances through tfcbf_qp_solve_row (unom = NULL, weights and box trusted). */
+int tfcbf_test_batch_row(int n, int m, const tfcbf_real *a, const tfcbf_real *c,
+                         const tfcbf_real *q, const tfcbf_real *p, const tfcbf_real *lb,
+                         const tfcbf_real *ub, tfcbf_real *u, tfcbf_real *eps,
+                         tfcbf_real *lam, int *status);
+
+int tfcbf_test_batch_row(int n, int m, const tfcbf_real *a, const tfcbf_real *c,
+                         const tfcbf_real *q, const tfcbf_real *p, const tfcbf_real *lb,
+                         const tfcbf_real *ub, tfcbf_real *u, tfcbf_real *eps,
+                         tfcbf_real *lam, int *status)
+{
+    tfcbf_real work[TFCBF_QP_WORK_SIZE(16)];
+    int k;
+    if (m > 16) {
+        return -1;
+    }
+    for (k = 0; k < n; ++k) {
+        size_t o = (size_t)k * (size_t)m;
+        status[k] = tfcbf_qp_solve_row(m, a + o, c[k], q + o, p[k], lb + o, ub + o, work,
+                                       u + o, eps + k, lam + k);
+    }
+    return 0;
+}
 """
 
 
@@ -462,6 +487,9 @@ class CLib:
         iarr = np.ctypeslib.ndpointer(dtype=np.intc, flags="C_CONTIGUOUS")
         f = self.lib.tfcbf_test_batch
         f.argtypes = [ctypes.c_int, ctypes.c_int] + [arr] * 7 + [iarr] + [arr] * 3 + [iarr]
+        f.restype = ctypes.c_int
+        f = self.lib.tfcbf_test_batch_row
+        f.argtypes = [ctypes.c_int, ctypes.c_int] + [arr] * 6 + [arr] * 3 + [iarr]
         f.restype = ctypes.c_int
         g = self.lib.tfcbf_qp_solve
         g.argtypes = [ctypes.c_int, ptr, ct, ptr, ct, ptr, ptr, ptr, ptr, ptr, ptr, ptr]
@@ -479,6 +507,19 @@ class CLib:
         lam = np.zeros(n, dtype=self.real)
         status = np.zeros(n, dtype=np.intc)
         rc = self.lib.tfcbf_test_batch(n, m, *(cv[f] for f in FIELDS), use, u, eps, lam, status)
+        assert rc == 0
+        return u, eps, lam, status
+
+    def batch_row(self, d):
+        """tfcbf_qp_solve_row on every instance (its unom is not used: NULL)."""
+        n, m = d["a"].shape
+        cv = {f: np.ascontiguousarray(d[f], dtype=self.real) for f in FIELDS}
+        u = np.zeros((n, m), dtype=self.real)
+        eps = np.zeros(n, dtype=self.real)
+        lam = np.zeros(n, dtype=self.real)
+        status = np.zeros(n, dtype=np.intc)
+        rc = self.lib.tfcbf_test_batch_row(n, m, *(cv[f] for f in FIELDS[:-1]), u, eps, lam,
+                                           status)
         assert rc == 0
         return u, eps, lam, status
 
@@ -535,6 +576,60 @@ def test_c_bitwise_equal_to_python(clibs, family, tiny):
                 assert diff.size == 0, (f"{cc}, m={m}: {name} differs in {diff.size} instances, "
                                         f"first {diff[0]}: C {cval[diff[0]]!r} vs Python "
                                         f"{pval[diff[0]]!r}; {_args(d, diff[0])}")
+
+
+def test_c_solve_row_is_solve_without_the_weight_and_box_check(clibs, family):
+    """tfcbf_qp_solve_row (the step's entry: weights and box are checked constant data)
+    computes what tfcbf_qp_solve computes with unom = NULL, bit for bit, statuses included;
+    bad rows are still rejected."""
+    for cc, lib in clibs.items():
+        for m, d in family.items():
+            d0 = dict(d, unom=np.zeros_like(d["unom"]))
+            # bad rows among them: NaN, +inf in a; -inf, NaN in c
+            d0["a"] = d0["a"].copy()
+            d0["c"] = d0["c"].copy()
+            d0["a"][0, 0], d0["a"][1, -1] = math.nan, INF
+            d0["c"][2], d0["c"][3] = -INF, math.nan
+            ref = lib.batch(d0)
+            got = lib.batch_row(d0)
+            assert list(ref[3][:4]) == [qp.STATUS_ERR_NONFINITE] * 4, (cc, m, ref[3][:4])
+            assert np.array_equal(got[3], ref[3]), (cc, m)
+            ok = ref[3] == 0
+            for r, g in zip(ref[:3], got[:3]):
+                r, g = r.reshape(len(ok), -1)[ok], g.reshape(len(ok), -1)[ok]
+                assert np.array_equal(_bits(r), _bits(g)), (cc, m)
+
+
+def test_controller_weights_and_boxes_pass_the_qp_check_in_float_and_double():
+    """What tfcbf_qp_solve_row trusts: every input weight, slack weight and box the spec
+    language accepts (validate.RANGES, MAX_MAGNITUDE, lb <= ub) passes the QP's own check
+    in double and rounded to float (positive normal weights, a non-empty box), and so does
+    every agent of the shipped and test specs."""
+    def as_float(v):
+        return float(np.float32(v))
+
+    q_lo, q_hi = validate.RANGES["input_weight"]
+    p_lo, p_hi = validate.RANGES["slack_weight"]
+    big = validate.MAX_MAGNITUDE
+    boxes = [(-big, big), (big, big), (-big, -big), (-INF, INF), (-INF, -big), (big, INF),
+             (1.0, 1.0 + 1e-15), (-1e-300, 1e-300)]
+    for to in (float, as_float):
+        for q, pw, (lb, ub) in itertools.product((q_lo, q_hi), (p_lo, p_hi), boxes):
+            assert qp.check_weights_box(1, [to(q)], to(pw), [to(lb)], [to(ub)],
+                                        [0.0]) == qp.STATUS_OK, (q, pw, lb, ub)
+    assert qp.check_weights_box(1, [0.0], 1.0, [0.0], [1.0], [0.0]) != qp.STATUS_OK
+    root = cbuild.ROOT
+    paths = sorted((root / "specs").glob("*.toml")) + sorted((root / "tests" / "specs")
+                                                             .glob("*.toml"))
+    assert len(paths) >= 6
+    for path in paths:
+        for a in load_spec(path).agents:
+            m = a.model.m
+            for to in (float, as_float):
+                st_ = qp.check_weights_box(m, [to(v) for v in a.input_weight],
+                                           to(a.tuning.slack_weight), [to(v) for v in a.u_min],
+                                           [to(v) for v in a.u_max], [0.0] * m)
+                assert st_ == qp.STATUS_OK, (path.name, a.name)
 
 
 def test_c_special_cases_bitwise(clibs):
