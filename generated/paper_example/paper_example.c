@@ -43,20 +43,20 @@ const tfcbf_agent_config paper_example_r1_config = {
 };
 
 /* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
- * dynamics, in a frame of their own that is released before the QP runs: the step's
- * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
- * their sum.  The sampled row: paper_example_r1_curv gives H, its derivatives and the
+ * dynamics into the step's scratch (layout in tfcbf_step.h), in a frame of their own that
+ * is released before the QP runs: the step's worst-case stack is then its own frame plus
+ * the larger of this chain and the QP's, not their sum.  The sampled row: paper_example_r1_curv gives H, its derivatives and the
  * curvature L (into dt_L[1]) in one evaluation.
  * Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_r1_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
-                                         tfcbf_real *dH_dx, tfcbf_real *dt_L, tfcbf_real *f,
-                                         tfcbf_real *g)
+                                         tfcbf_real *scratch)
 {
     tfcbf_real mask[3];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_W, 1)))];
     int iw[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_IW, 1)))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_ARG, 1)))];
     tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r1_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_r1_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r1_barrier_SZ_RES, 1)))];
+    tfcbf_real *dt_L = scratch + TFCBF_STEP_DT_L(3, 3); /* dH/dt, then L */
     if (tfcbf_mask(3, paper_example_r1_deactivation, t, mask) == 0) {
         return TFCBF_INACTIVE;
     }
@@ -64,15 +64,15 @@ static TFCBF_NOINLINE int paper_example_r1_eval(const tfcbf_real *xbar, tfcbf_re
     arg[1] = &t;
     arg[2] = mask;
     res[0] = H;
-    res[1] = dH_dx;
+    res[1] = scratch + TFCBF_STEP_DH_DX(3, 3);
     res[2] = dt_L;
     res[3] = dt_L + 1;
     if (paper_example_r1_curv(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
     arg[0] = xbar + 0;
-    res[0] = f;
-    res[1] = g;
+    res[0] = scratch + TFCBF_STEP_F(3, 3);
+    res[1] = scratch + TFCBF_STEP_G(3, 3);
     if (paper_example_r1_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
@@ -82,67 +82,20 @@ static TFCBF_NOINLINE int paper_example_r1_eval(const tfcbf_real *xbar, tfcbf_re
 int paper_example_r1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
-    tfcbf_real dH_dx[3];
-    tfcbf_real dt_L[2] = {TFCBF_R(0.0), TFCBF_R(0.0)}; /* dH/dt, then the curvature L */
-    tfcbf_real f[3];
-    tfcbf_real g[9];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    tfcbf_real c;
-    tfcbf_real vv;
-    tfcbf_real wsum;
-    int i;
-    int status;
-    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
-        return TFCBF_ERR_ARG;
+    tfcbf_real scratch[TFCBF_STEP_SCRATCH_SIZE(3, 3)];
+    int status = tfcbf_step_check(xbar, 9, t, u, eps, H);
+    if (status == TFCBF_OK) {
+        status = paper_example_r1_eval(xbar, t, H, scratch);
     }
-    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
-       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
-    if (!TFCBF_ISFINITE(t)) {
-        return TFCBF_ERR_NONFINITE;
-    }
-    for (i = 0; i < 9; ++i) {
-        if (!TFCBF_ISFINITE(xbar[i])) {
-            return TFCBF_ERR_NONFINITE;
-        }
-    }
-    if (t < TFCBF_R(0.0)) {
-        return TFCBF_ERR_TIME;
-    }
-    i = paper_example_r1_eval(xbar, t, H, dH_dx, dt_L, f, g);
-    if (i == TFCBF_INACTIVE) {
-        /* task discharged: the input closest to 0 in the box */
-        for (i = 0; i < 3; ++i) {
-            u[i] = paper_example_r1_u_min[i] > TFCBF_R(0.0) ? paper_example_r1_u_min[i]
-                 : (paper_example_r1_u_max[i] < TFCBF_R(0.0) ? paper_example_r1_u_max[i] : TFCBF_R(0.0));
-        }
-        *eps = TFCBF_R(0.0);
-        *H = TFCBF_INF;
-        return TFCBF_INACTIVE;
-    }
-    if (i != TFCBF_OK) {
-        return i;
-    }
-    i = tfcbf_step_row(&paper_example_r1_config, *H, dH_dx, dt_L[0], f, g, work, &c);
-    if (i != TFCBF_OK) { /* every input was finite: a non-finite H or row is an overflow */
-        return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
-    }
-    if (paper_example_r1_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
-        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
-         * is positive, so a c <= 0 is never capped */
-        wsum = tfcbf_step_directions(&paper_example_r1_config, work, g, &vv);
-        c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_r1_config.dt, paper_example_r1_config.theta);
-    }
-    status = tfcbf_step_solve(&paper_example_r1_config, work, c, work + 3, u, eps);
-    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
+    return tfcbf_step_finish(&paper_example_r1_config, status, scratch, u, eps, H);
 }
-
 /* ---- agent r2 ------------------------------------------------------------------- */
 
-static const tfcbf_real paper_example_r2_input_weight[3] = {TFCBF_R(1.0), TFCBF_R(1.0), TFCBF_R(1.0)};
-static const tfcbf_real paper_example_r2_u_min[3] = {TFCBF_R(-200.0), TFCBF_R(-200.0), TFCBF_R(-200.0)};
-static const tfcbf_real paper_example_r2_u_max[3] = {TFCBF_R(200.0), TFCBF_R(200.0), TFCBF_R(200.0)};
+/* input_weight: equal to paper_example_r1_input_weight */
+/* u_min: equal to paper_example_r1_u_min */
+/* u_max: equal to paper_example_r1_u_max */
 /* Step C: term j is active for t <= deactivation[j].  Terms: norm(r2.p - g1 - r1.p) <= 2; norm(r2.p - g4) <= 4; norm(r2.p + g1 - r3.p) <= 5 */
-static const tfcbf_real paper_example_r2_deactivation[3] = {TFCBF_R(90.0), TFCBF_R(35.0), TFCBF_R(90.0)};
+/* deactivation: equal to paper_example_r1_deactivation */
 
 const tfcbf_agent_config paper_example_r2_config = {
     .n = 3,
@@ -154,10 +107,10 @@ const tfcbf_agent_config paper_example_r2_config = {
     .gamma2 = TFCBF_R(0.75),
     .delta = TFCBF_R(1.415),
     .slack_weight = TFCBF_R(1000000.0),
-    .input_weight = paper_example_r2_input_weight,
-    .u_min = paper_example_r2_u_min,
-    .u_max = paper_example_r2_u_max,
-    .deactivation = paper_example_r2_deactivation,
+    .input_weight = paper_example_r1_input_weight,
+    .u_min = paper_example_r1_u_min,
+    .u_max = paper_example_r1_u_max,
+    .deactivation = paper_example_r1_deactivation,
     .sampled = 1,
     .dt = TFCBF_R(0.01),
     .theta = TFCBF_R(0.5),
@@ -165,36 +118,36 @@ const tfcbf_agent_config paper_example_r2_config = {
 };
 
 /* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
- * dynamics, in a frame of their own that is released before the QP runs: the step's
- * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
- * their sum.  The sampled row: paper_example_r2_curv gives H, its derivatives and the
+ * dynamics into the step's scratch (layout in tfcbf_step.h), in a frame of their own that
+ * is released before the QP runs: the step's worst-case stack is then its own frame plus
+ * the larger of this chain and the QP's, not their sum.  The sampled row: paper_example_r2_curv gives H, its derivatives and the
  * curvature L (into dt_L[1]) in one evaluation.
  * Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_r2_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
-                                         tfcbf_real *dH_dx, tfcbf_real *dt_L, tfcbf_real *f,
-                                         tfcbf_real *g)
+                                         tfcbf_real *scratch)
 {
     tfcbf_real mask[3];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_W, 1)))];
     int iw[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_IW, 1)))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_ARG, 1)))];
     tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r2_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_r2_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r2_barrier_SZ_RES, 1)))];
-    if (tfcbf_mask(3, paper_example_r2_deactivation, t, mask) == 0) {
+    tfcbf_real *dt_L = scratch + TFCBF_STEP_DT_L(3, 3); /* dH/dt, then L */
+    if (tfcbf_mask(3, paper_example_r1_deactivation, t, mask) == 0) {
         return TFCBF_INACTIVE;
     }
     arg[0] = xbar;
     arg[1] = &t;
     arg[2] = mask;
     res[0] = H;
-    res[1] = dH_dx;
+    res[1] = scratch + TFCBF_STEP_DH_DX(3, 3);
     res[2] = dt_L;
     res[3] = dt_L + 1;
     if (paper_example_r2_curv(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
     arg[0] = xbar + 3;
-    res[0] = f;
-    res[1] = g;
+    res[0] = scratch + TFCBF_STEP_F(3, 3);
+    res[1] = scratch + TFCBF_STEP_G(3, 3);
     if (paper_example_r2_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
@@ -204,65 +157,18 @@ static TFCBF_NOINLINE int paper_example_r2_eval(const tfcbf_real *xbar, tfcbf_re
 int paper_example_r2_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
-    tfcbf_real dH_dx[3];
-    tfcbf_real dt_L[2] = {TFCBF_R(0.0), TFCBF_R(0.0)}; /* dH/dt, then the curvature L */
-    tfcbf_real f[3];
-    tfcbf_real g[9];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    tfcbf_real c;
-    tfcbf_real vv;
-    tfcbf_real wsum;
-    int i;
-    int status;
-    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
-        return TFCBF_ERR_ARG;
+    tfcbf_real scratch[TFCBF_STEP_SCRATCH_SIZE(3, 3)];
+    int status = tfcbf_step_check(xbar, 9, t, u, eps, H);
+    if (status == TFCBF_OK) {
+        status = paper_example_r2_eval(xbar, t, H, scratch);
     }
-    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
-       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
-    if (!TFCBF_ISFINITE(t)) {
-        return TFCBF_ERR_NONFINITE;
-    }
-    for (i = 0; i < 9; ++i) {
-        if (!TFCBF_ISFINITE(xbar[i])) {
-            return TFCBF_ERR_NONFINITE;
-        }
-    }
-    if (t < TFCBF_R(0.0)) {
-        return TFCBF_ERR_TIME;
-    }
-    i = paper_example_r2_eval(xbar, t, H, dH_dx, dt_L, f, g);
-    if (i == TFCBF_INACTIVE) {
-        /* task discharged: the input closest to 0 in the box */
-        for (i = 0; i < 3; ++i) {
-            u[i] = paper_example_r2_u_min[i] > TFCBF_R(0.0) ? paper_example_r2_u_min[i]
-                 : (paper_example_r2_u_max[i] < TFCBF_R(0.0) ? paper_example_r2_u_max[i] : TFCBF_R(0.0));
-        }
-        *eps = TFCBF_R(0.0);
-        *H = TFCBF_INF;
-        return TFCBF_INACTIVE;
-    }
-    if (i != TFCBF_OK) {
-        return i;
-    }
-    i = tfcbf_step_row(&paper_example_r2_config, *H, dH_dx, dt_L[0], f, g, work, &c);
-    if (i != TFCBF_OK) { /* every input was finite: a non-finite H or row is an overflow */
-        return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
-    }
-    if (paper_example_r2_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
-        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
-         * is positive, so a c <= 0 is never capped */
-        wsum = tfcbf_step_directions(&paper_example_r2_config, work, g, &vv);
-        c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_r2_config.dt, paper_example_r2_config.theta);
-    }
-    status = tfcbf_step_solve(&paper_example_r2_config, work, c, work + 3, u, eps);
-    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
+    return tfcbf_step_finish(&paper_example_r2_config, status, scratch, u, eps, H);
 }
-
 /* ---- agent r3 ------------------------------------------------------------------- */
 
-static const tfcbf_real paper_example_r3_input_weight[3] = {TFCBF_R(1.0), TFCBF_R(1.0), TFCBF_R(1.0)};
-static const tfcbf_real paper_example_r3_u_min[3] = {TFCBF_R(-200.0), TFCBF_R(-200.0), TFCBF_R(-200.0)};
-static const tfcbf_real paper_example_r3_u_max[3] = {TFCBF_R(200.0), TFCBF_R(200.0), TFCBF_R(200.0)};
+/* input_weight: equal to paper_example_r1_input_weight */
+/* u_min: equal to paper_example_r1_u_min */
+/* u_max: equal to paper_example_r1_u_max */
 /* Step C: term j is active for t <= deactivation[j].  Terms: norm(r3.p - g2 - r1.p) <= 7.7; norm(r3.p - g5) <= 5; norm(r3.p - g1 - r2.p) <= 5 */
 static const tfcbf_real paper_example_r3_deactivation[3] = {TFCBF_R(35.0), TFCBF_R(60.0), TFCBF_R(90.0)};
 
@@ -276,9 +182,9 @@ const tfcbf_agent_config paper_example_r3_config = {
     .gamma2 = TFCBF_R(0.75),
     .delta = TFCBF_R(1.415),
     .slack_weight = TFCBF_R(1000000.0),
-    .input_weight = paper_example_r3_input_weight,
-    .u_min = paper_example_r3_u_min,
-    .u_max = paper_example_r3_u_max,
+    .input_weight = paper_example_r1_input_weight,
+    .u_min = paper_example_r1_u_min,
+    .u_max = paper_example_r1_u_max,
     .deactivation = paper_example_r3_deactivation,
     .sampled = 1,
     .dt = TFCBF_R(0.01),
@@ -287,20 +193,20 @@ const tfcbf_agent_config paper_example_r3_config = {
 };
 
 /* Step C (the mask of active terms) and the CasADi evaluations of the barrier and the
- * dynamics, in a frame of their own that is released before the QP runs: the step's
- * worst-case stack is then its own frame plus the larger of this chain and the QP's, not
- * their sum.  The sampled row: paper_example_r3_curv gives H, its derivatives and the
+ * dynamics into the step's scratch (layout in tfcbf_step.h), in a frame of their own that
+ * is released before the QP runs: the step's worst-case stack is then its own frame plus
+ * the larger of this chain and the QP's, not their sum.  The sampled row: paper_example_r3_curv gives H, its derivatives and the
  * curvature L (into dt_L[1]) in one evaluation.
  * Returns TFCBF_OK, TFCBF_INACTIVE (no term active; nothing evaluated) or TFCBF_ERR_EVAL. */
 static TFCBF_NOINLINE int paper_example_r3_eval(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *H,
-                                         tfcbf_real *dH_dx, tfcbf_real *dt_L, tfcbf_real *f,
-                                         tfcbf_real *g)
+                                         tfcbf_real *scratch)
 {
     tfcbf_real mask[3];
     tfcbf_real w[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_W, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_W, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_W, 1)))];
     int iw[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_IW, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_IW, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_IW, 1)))];
     const tfcbf_real *arg[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_ARG, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_ARG, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_ARG, 1)))];
     tfcbf_real *res[TFCBF_SZ_MAX(paper_example_r3_curv_SZ_RES, TFCBF_SZ_MAX(paper_example_r3_dyn_SZ_RES, TFCBF_SZ_MAX(paper_example_r3_barrier_SZ_RES, 1)))];
+    tfcbf_real *dt_L = scratch + TFCBF_STEP_DT_L(3, 3); /* dH/dt, then L */
     if (tfcbf_mask(3, paper_example_r3_deactivation, t, mask) == 0) {
         return TFCBF_INACTIVE;
     }
@@ -308,15 +214,15 @@ static TFCBF_NOINLINE int paper_example_r3_eval(const tfcbf_real *xbar, tfcbf_re
     arg[1] = &t;
     arg[2] = mask;
     res[0] = H;
-    res[1] = dH_dx;
+    res[1] = scratch + TFCBF_STEP_DH_DX(3, 3);
     res[2] = dt_L;
     res[3] = dt_L + 1;
     if (paper_example_r3_curv(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
     arg[0] = xbar + 6;
-    res[0] = f;
-    res[1] = g;
+    res[0] = scratch + TFCBF_STEP_F(3, 3);
+    res[1] = scratch + TFCBF_STEP_G(3, 3);
     if (paper_example_r3_dyn(arg, res, iw, w, 0) != 0) {
         return TFCBF_ERR_EVAL;
     }
@@ -326,57 +232,11 @@ static TFCBF_NOINLINE int paper_example_r3_eval(const tfcbf_real *xbar, tfcbf_re
 int paper_example_r3_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, tfcbf_real *eps,
                    tfcbf_real *H)
 {
-    tfcbf_real dH_dx[3];
-    tfcbf_real dt_L[2] = {TFCBF_R(0.0), TFCBF_R(0.0)}; /* dH/dt, then the curvature L */
-    tfcbf_real f[3];
-    tfcbf_real g[9];
-    tfcbf_real work[TFCBF_STEP_WORK_SIZE(3)];
-    tfcbf_real c;
-    tfcbf_real vv;
-    tfcbf_real wsum;
-    int i;
-    int status;
-    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
-        return TFCBF_ERR_ARG;
+    tfcbf_real scratch[TFCBF_STEP_SCRATCH_SIZE(3, 3)];
+    int status = tfcbf_step_check(xbar, 9, t, u, eps, H);
+    if (status == TFCBF_OK) {
+        status = paper_example_r3_eval(xbar, t, H, scratch);
     }
-    /* Entry checks, the same whatever t (tfcbf_step.h, "Statuses"): a NaN or infinite
-       time or state is TFCBF_ERR_NONFINITE, t < 0 is TFCBF_ERR_TIME. */
-    if (!TFCBF_ISFINITE(t)) {
-        return TFCBF_ERR_NONFINITE;
-    }
-    for (i = 0; i < 9; ++i) {
-        if (!TFCBF_ISFINITE(xbar[i])) {
-            return TFCBF_ERR_NONFINITE;
-        }
-    }
-    if (t < TFCBF_R(0.0)) {
-        return TFCBF_ERR_TIME;
-    }
-    i = paper_example_r3_eval(xbar, t, H, dH_dx, dt_L, f, g);
-    if (i == TFCBF_INACTIVE) {
-        /* task discharged: the input closest to 0 in the box */
-        for (i = 0; i < 3; ++i) {
-            u[i] = paper_example_r3_u_min[i] > TFCBF_R(0.0) ? paper_example_r3_u_min[i]
-                 : (paper_example_r3_u_max[i] < TFCBF_R(0.0) ? paper_example_r3_u_max[i] : TFCBF_R(0.0));
-        }
-        *eps = TFCBF_R(0.0);
-        *H = TFCBF_INF;
-        return TFCBF_INACTIVE;
-    }
-    if (i != TFCBF_OK) {
-        return i;
-    }
-    i = tfcbf_step_row(&paper_example_r3_config, *H, dH_dx, dt_L[0], f, g, work, &c);
-    if (i != TFCBF_OK) { /* every input was finite: a non-finite H or row is an overflow */
-        return i == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : i;
-    }
-    if (paper_example_r3_config.sampled && c > TFCBF_R(0.0) && TFCBF_ISFINITE(c)) {
-        /* the sampled row: cap c at what one period can deliver (tfcbf_step.c); the cap
-         * is positive, so a c <= 0 is never capped */
-        wsum = tfcbf_step_directions(&paper_example_r3_config, work, g, &vv);
-        c = tfcbf_step_cap(c, wsum, vv, dt_L[1], paper_example_r3_config.dt, paper_example_r3_config.theta);
-    }
-    status = tfcbf_step_solve(&paper_example_r3_config, work, c, work + 3, u, eps);
-    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
+    return tfcbf_step_finish(&paper_example_r3_config, status, scratch, u, eps, H);
 }
 

@@ -99,6 +99,22 @@ int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
                    tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam);
 
 /*
+ * tfcbf_qp_solve with unom = NULL for weights and a box that are constant data checked
+ * once, such as a generated controller's: q, p, lb, ub are trusted (the spec's validated
+ * ranges, input_weight in [1e-6, 1e6], slack_weight in [1e-6, 1e12], finite bounds within
+ * 1e9, lb <= ub, make tfcbf_qp_check_weights_box pass in float and in double; the project's
+ * tests check it on every generated configuration).  Checks the pointers and the row
+ * (a, c finite) as tfcbf_qp_solve does, then computes exactly what it computes (the same
+ * operations: equal results and statuses for valid weights and box).  Skipping the
+ * per-call check of the constant data saves about 120 instructions per step on a
+ * Cortex-M4F.  Never pass run-time weights or bounds here.
+ */
+int tfcbf_qp_solve_row(int m, const tfcbf_real *a, tfcbf_real c,
+                       const tfcbf_real *q, tfcbf_real p,
+                       const tfcbf_real *lb, const tfcbf_real *ub,
+                       tfcbf_real *work, tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam);
+
+/*
  * The input checks every exact QP shares once its rows are checked: q, p and unom
  * (NULL means 0) finite (TFCBF_ERR_NONFINITE), then p > 0 and q_i > 0
  * (TFCBF_ERR_WEIGHT), then lb_i <= ub_i, lb_i < +inf, ub_i > -inf (TFCBF_ERR_BOUNDS).

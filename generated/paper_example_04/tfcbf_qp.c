@@ -150,10 +150,8 @@ static int tfcbf_qp_breakpoints(int m, const tfcbf_real *a,
     return n;
 }
 
-static int tfcbf_qp_check(int m, const tfcbf_real *a, tfcbf_real c,
-                          const tfcbf_real *q, tfcbf_real p,
-                          const tfcbf_real *lb, const tfcbf_real *ub,
-                          const tfcbf_real *unom)
+/* The row: c and every a_i finite (TFCBF_ERR_NONFINITE otherwise). */
+static int tfcbf_qp_check_row(int m, const tfcbf_real *a, tfcbf_real c)
 {
     int i;
     if (!TFCBF_ISFINITE(c)) {
@@ -164,7 +162,16 @@ static int tfcbf_qp_check(int m, const tfcbf_real *a, tfcbf_real c,
             return TFCBF_ERR_NONFINITE;
         }
     }
-    return tfcbf_qp_check_weights_box(m, q, p, lb, ub, unom);
+    return TFCBF_OK;
+}
+
+static int tfcbf_qp_check(int m, const tfcbf_real *a, tfcbf_real c,
+                          const tfcbf_real *q, tfcbf_real p,
+                          const tfcbf_real *lb, const tfcbf_real *ub,
+                          const tfcbf_real *unom)
+{
+    int st = tfcbf_qp_check_row(m, a, c);
+    return st != TFCBF_OK ? st : tfcbf_qp_check_weights_box(m, q, p, lb, ub, unom);
 }
 
 /*
@@ -191,23 +198,23 @@ static int tfcbf_qp_verify(int m, const tfcbf_real *a, tfcbf_real c,
     return (g >= -(TFCBF_QP_TOL * scale)) ? TFCBF_OK : TFCBF_ERR_OVERFLOW;
 }
 
-int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
-                   const tfcbf_real *q, tfcbf_real p,
-                   const tfcbf_real *lb, const tfcbf_real *ub,
-                   const tfcbf_real *unom, tfcbf_real *work,
-                   tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam)
+/* The core is inlined into both entries: out of line it would add a frame (and its
+ * stacked arguments) to the deepest stack chain of a step. */
+#if defined(__GNUC__) || defined(__clang__)
+#define TFCBF_QP_CORE static inline __attribute__((always_inline))
+#else
+#define TFCBF_QP_CORE static inline
+#endif
+
+/* The algorithm of tfcbf_qp.h on checked inputs (a, c finite; q, p, lb, ub, unom valid). */
+TFCBF_QP_CORE int tfcbf_qp_run(int m, const tfcbf_real *a, tfcbf_real c, const tfcbf_real *q,
+                        tfcbf_real p, const tfcbf_real *lb, const tfcbf_real *ub,
+                        const tfcbf_real *unom, tfcbf_real *work, tfcbf_real *u,
+                        tfcbf_real *eps, tfcbf_real *lam)
 {
     tfcbf_real phi0 = TFCBF_R(0.0), lo, hi = TFCBF_INF, l, ui;
     tfcbf_real b = TFCBF_R(0.0), s = TFCBF_R(1.0);
     int i, k, n, st;
-    if (m <= 0 || a == NULL || q == NULL || lb == NULL || ub == NULL ||
-        work == NULL || u == NULL || eps == NULL || lam == NULL) {
-        return TFCBF_ERR_ARG;
-    }
-    st = tfcbf_qp_check(m, a, c, q, p, lb, ub, unom);
-    if (st != TFCBF_OK) {
-        return st;
-    }
     for (i = 0; i < m; ++i) {
         ui = (unom != NULL) ? unom[i] : TFCBF_R(0.0);
         u[i] = tfcbf_qp_clip(ui, lb[i], ub[i]);
@@ -252,4 +259,39 @@ int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
         }
     }
     return st == TFCBF_OK ? tfcbf_qp_verify(m, a, c, unom, u, *eps) : st;
+}
+
+static int tfcbf_qp_args(int m, const tfcbf_real *a, const tfcbf_real *q, const tfcbf_real *lb,
+                         const tfcbf_real *ub, const tfcbf_real *work, const tfcbf_real *u,
+                         const tfcbf_real *eps, const tfcbf_real *lam)
+{
+    return m > 0 && a != NULL && q != NULL && lb != NULL && ub != NULL && work != NULL &&
+           u != NULL && eps != NULL && lam != NULL;
+}
+
+int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
+                   const tfcbf_real *q, tfcbf_real p,
+                   const tfcbf_real *lb, const tfcbf_real *ub,
+                   const tfcbf_real *unom, tfcbf_real *work,
+                   tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam)
+{
+    int st;
+    if (!tfcbf_qp_args(m, a, q, lb, ub, work, u, eps, lam)) {
+        return TFCBF_ERR_ARG;
+    }
+    st = tfcbf_qp_check(m, a, c, q, p, lb, ub, unom);
+    return st != TFCBF_OK ? st : tfcbf_qp_run(m, a, c, q, p, lb, ub, unom, work, u, eps, lam);
+}
+
+int tfcbf_qp_solve_row(int m, const tfcbf_real *a, tfcbf_real c,
+                       const tfcbf_real *q, tfcbf_real p,
+                       const tfcbf_real *lb, const tfcbf_real *ub,
+                       tfcbf_real *work, tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam)
+{
+    int st;
+    if (!tfcbf_qp_args(m, a, q, lb, ub, work, u, eps, lam)) {
+        return TFCBF_ERR_ARG;
+    }
+    st = tfcbf_qp_check_row(m, a, c);
+    return st != TFCBF_OK ? st : tfcbf_qp_run(m, a, c, q, p, lb, ub, NULL, work, u, eps, lam);
 }

@@ -46,18 +46,39 @@ int tfcbf_mask(int p, const tfcbf_real *deactivation, tfcbf_real t, tfcbf_real *
     return active;
 }
 
+/*
+ * r^gamma1 and r^gamma2 for r > 0, weighted.  The double build calls pow twice, as
+ * tfcbf_gen/controller.py does (bit parity).  The float build writes r^gamma =
+ * exp(gamma log r): one logf and two expf cost about 200 instructions on a Cortex-M4F where
+ * two newlib powf cost about 480, and the link needs no powf (1.9 KB of flash with its
+ * rintf).  Error of each term: log r is within one ulp, so gamma log r is within
+ * (2 |gamma log r| + 1) u (u = 2^-24) absolutely and exp adds one ulp: relative error
+ * <= (2 |gamma log r| + 2) u, e.g. 1.1e-6 at r = 1e3, gamma = 1.25 (powf: 1 ulp).  The
+ * range is powf's: exp overflows to +inf exactly where r^gamma exceeds FLT_MAX (to within
+ * that error), and underflows to 0 where r^gamma is below the smallest float.
+ */
+static tfcbf_real tfcbf_rho_pos(tfcbf_real r, tfcbf_real alpha, tfcbf_real beta,
+                                tfcbf_real gamma1, tfcbf_real gamma2)
+{
+#ifdef TFCBF_REAL_FLOAT
+    const tfcbf_real l = TFCBF_LOG(r);
+    return alpha * TFCBF_EXP(gamma1 * l) + beta * TFCBF_EXP(gamma2 * l);
+#else
+    return alpha * TFCBF_POW(r, gamma1) + beta * TFCBF_POW(r, gamma2);
+#endif
+}
+
 tfcbf_real tfcbf_rho(tfcbf_real r, tfcbf_real alpha, tfcbf_real beta, tfcbf_real gamma1,
                      tfcbf_real gamma2)
 {
-    tfcbf_real s;
-    if (r > TFCBF_R(0.0)) {
-        return alpha * TFCBF_POW(r, gamma1) + beta * TFCBF_POW(r, gamma2);
+    /* one call site, so the float build inlines one copy of the log and exp calls */
+    const tfcbf_real s = r < TFCBF_R(0.0) ? -r : r;
+    tfcbf_real v;
+    if (!(s > TFCBF_R(0.0))) {
+        return TFCBF_R(0.0); /* sgn(0) = 0 */
     }
-    if (r < TFCBF_R(0.0)) {
-        s = -r;
-        return -(alpha * TFCBF_POW(s, gamma1) + beta * TFCBF_POW(s, gamma2));
-    }
-    return TFCBF_R(0.0);
+    v = tfcbf_rho_pos(s, alpha, beta, gamma1, gamma2);
+    return r < TFCBF_R(0.0) ? -v : v;
 }
 
 int tfcbf_step_row(const tfcbf_agent_config *cfg, tfcbf_real H, const tfcbf_real *dH_dx,
@@ -119,10 +140,90 @@ tfcbf_real tfcbf_step_cap(tfcbf_real c, tfcbf_real w, tfcbf_real vv, tfcbf_real 
     return c;
 }
 
+int tfcbf_step_check(const tfcbf_real *xbar, int nbar, tfcbf_real t, const tfcbf_real *u,
+                     const tfcbf_real *eps, const tfcbf_real *H)
+{
+    /* x - x is +0 for a finite x and NaN for an infinite or NaN one, and a sum of zeros
+     * stays 0 while a NaN term makes it NaN: one test for the whole state instead of one
+     * per entry (half the instructions on a Cortex-M4F). */
+    tfcbf_real z;
+    int i;
+    if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
+        return TFCBF_ERR_ARG;
+    }
+    z = t - t;
+    for (i = 0; i < nbar; ++i) {
+        z += xbar[i] - xbar[i];
+    }
+    if (!TFCBF_ISFINITE(z)) {
+        return TFCBF_ERR_NONFINITE;
+    }
+    return t < TFCBF_R(0.0) ? TFCBF_ERR_TIME : TFCBF_OK;
+}
+
+int tfcbf_step_discharged(const tfcbf_agent_config *cfg, tfcbf_real *u, tfcbf_real *eps,
+                          tfcbf_real *H)
+{
+    int i;
+    for (i = 0; i < cfg->m; ++i) {
+        u[i] = cfg->u_min[i] > TFCBF_R(0.0) ? cfg->u_min[i]
+             : (cfg->u_max[i] < TFCBF_R(0.0) ? cfg->u_max[i] : TFCBF_R(0.0));
+    }
+    *eps = TFCBF_R(0.0);
+    *H = TFCBF_INF;
+    return TFCBF_INACTIVE;
+}
+
+int tfcbf_step_task_row(const tfcbf_agent_config *cfg, tfcbf_real H, const tfcbf_real *dH_dx,
+                        tfcbf_real dH_dt, tfcbf_real L, const tfcbf_real *f,
+                        const tfcbf_real *g, tfcbf_real *a, tfcbf_real *c)
+{
+    tfcbf_real vv;
+    tfcbf_real w;
+    if (tfcbf_step_row(cfg, H, dH_dx, dH_dt, f, g, a, c) != TFCBF_OK) {
+        return TFCBF_ERR_OVERFLOW; /* every input was finite: H or dH/dt overflowed */
+    }
+    if (cfg->sampled && *c > TFCBF_R(0.0) && TFCBF_ISFINITE(*c)) {
+        /* the cap is positive, so a c <= 0 is never capped */
+        w = tfcbf_step_directions(cfg, a, g, &vv);
+        *c = tfcbf_step_cap(*c, w, vv, L, cfg->dt, cfg->theta);
+    }
+    return TFCBF_OK;
+}
+
 int tfcbf_step_solve(const tfcbf_agent_config *cfg, const tfcbf_real *a, tfcbf_real c,
                      tfcbf_real *work, tfcbf_real *u, tfcbf_real *eps)
 {
     tfcbf_real lam;
-    return tfcbf_qp_solve(cfg->m, a, c, cfg->input_weight, cfg->slack_weight, cfg->u_min,
-                          cfg->u_max, 0, work, u, eps, &lam);
+    return tfcbf_qp_solve_row(cfg->m, a, c, cfg->input_weight, cfg->slack_weight, cfg->u_min,
+                              cfg->u_max, work, u, eps, &lam);
+}
+
+int tfcbf_step_finish(const tfcbf_agent_config *cfg, int status, tfcbf_real *scratch,
+                      tfcbf_real *u, tfcbf_real *eps, tfcbf_real *H)
+{
+    const int n = cfg->n;
+    const int m = cfg->m;
+    const tfcbf_real *dt_L = scratch + TFCBF_STEP_DT_L(n, m);
+    tfcbf_real *a = scratch + TFCBF_STEP_A(n, m);
+    tfcbf_real lam;
+    tfcbf_real c;
+    if (status == TFCBF_INACTIVE) {
+        return tfcbf_step_discharged(cfg, u, eps, H);
+    }
+    if (status != TFCBF_OK) {
+        return status;
+    }
+    status = tfcbf_step_task_row(cfg, *H, scratch + TFCBF_STEP_DH_DX(n, m), dt_L[0],
+                                 cfg->sampled ? dt_L[1] : TFCBF_R(0.0),
+                                 scratch + TFCBF_STEP_F(n, m), scratch + TFCBF_STEP_G(n, m), a,
+                                 &c);
+    if (status != TFCBF_OK) {
+        return status;
+    }
+    /* the QP directly, not through tfcbf_step_solve: one frame less on the step's stack */
+    status = tfcbf_qp_solve_row(m, a, c, cfg->input_weight, cfg->slack_weight, cfg->u_min,
+                                cfg->u_max, a + m, u, eps, &lam);
+    /* every input was finite: a non-finite intermediate of the QP is an overflow */
+    return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }

@@ -87,10 +87,52 @@ tfcbf_real tfcbf_step_directions(const tfcbf_agent_config *cfg, const tfcbf_real
 tfcbf_real tfcbf_step_cap(tfcbf_real c, tfcbf_real w, tfcbf_real vv, tfcbf_real L,
                           tfcbf_real dt, tfcbf_real theta);
 
+/* The entry checks of a step ("Statuses" above): TFCBF_ERR_ARG if a pointer is NULL, then
+ * TFCBF_ERR_NONFINITE if t or one of the nbar entries of xbar is NaN or infinite, then
+ * TFCBF_ERR_TIME if t < 0, else TFCBF_OK. */
+int tfcbf_step_check(const tfcbf_real *xbar, int nbar, tfcbf_real t, const tfcbf_real *u,
+                     const tfcbf_real *eps, const tfcbf_real *H);
+
+/* Outputs of a step whose every term is discharged: u = the point of the box closest to 0
+ * (m entries), eps = 0, H = +inf.  Returns TFCBF_INACTIVE. */
+int tfcbf_step_discharged(const tfcbf_agent_config *cfg, tfcbf_real *u, tfcbf_real *eps,
+                          tfcbf_real *H);
+
+/* The row the step solves: tfcbf_step_row(), then, when cfg->sampled and c > 0, the cap
+ * tfcbf_step_cap() with the curvature L.  a: m entries.  For finite xbar and t (the step
+ * checks them first) a non-finite H or dH/dt is an overflow: returns TFCBF_ERR_OVERFLOW
+ * (a and c untouched), else TFCBF_OK. */
+int tfcbf_step_task_row(const tfcbf_agent_config *cfg, tfcbf_real H, const tfcbf_real *dH_dx,
+                        tfcbf_real dH_dt, tfcbf_real L, const tfcbf_real *f,
+                        const tfcbf_real *g, tfcbf_real *a, tfcbf_real *c);
+
 /* Solve the QP on the row (a, c) exactly.  work: TFCBF_QP_WORK_SIZE(m) entries.  Writes u
  * (m) and eps; returns a tfcbf_status (tfcbf_qp.h). */
 int tfcbf_step_solve(const tfcbf_agent_config *cfg, const tfcbf_real *a, tfcbf_real c,
                      tfcbf_real *work, tfcbf_real *u, tfcbf_real *eps);
+
+/* The layout of a step's scratch (n own states, m inputs), written by the generated
+ * <prefix>_eval and read by tfcbf_step_finish. */
+#define TFCBF_STEP_DH_DX(n, m) 0                    /* dH/dx_k: n entries */
+#define TFCBF_STEP_DT_L(n, m) (n)                   /* dH/dt, then the curvature L */
+#define TFCBF_STEP_F(n, m) ((n) + 2)                /* f_k: n */
+#define TFCBF_STEP_G(n, m) (2 * (n) + 2)            /* g_k: n x m, column-major */
+#define TFCBF_STEP_A(n, m) (2 * (n) + 2 + (n) * (m)) /* the row a (m), then the QP's work */
+#define TFCBF_STEP_SCRATCH_SIZE(n, m) (TFCBF_STEP_A(n, m) + TFCBF_STEP_WORK_SIZE(m))
+
+/* After the evaluation (status: what <prefix>_eval returned, or an entry check's failure):
+ * the outputs of a discharged task (TFCBF_INACTIVE), a failure passed on unchanged, or the
+ * task row (tfcbf_step_task_row; L is read only for the sampled row) and its exact QP
+ * (tfcbf_qp_solve_row, the row in scratch's a and the QP's work after it), an overflow of
+ * the QP reported as TFCBF_ERR_OVERFLOW.  The body of every generated <prefix>_step
+ * without hard rows:
+ *     status = tfcbf_step_check(xbar, nbar, t, u, eps, H);
+ *     if (status == TFCBF_OK) status = <prefix>_eval(xbar, t, H, scratch);
+ *     return tfcbf_step_finish(&<prefix>_config, status, scratch, u, eps, H);
+ * with scratch[TFCBF_STEP_SCRATCH_SIZE(n, m)] in the step's frame (nothing shared between
+ * calls: the step stays reentrant). */
+int tfcbf_step_finish(const tfcbf_agent_config *cfg, int status, tfcbf_real *scratch,
+                      tfcbf_real *u, tfcbf_real *eps, tfcbf_real *H);
 
 #ifdef __cplusplus
 }
