@@ -2,7 +2,7 @@
 """The paper example's controllers on an emulated Cortex-M4F (QEMU mps2-an386), float and
 double: instructions per step, stack, flash and RAM per controller.
 
-    python3 benchmarks/bench_m4.py [--json out.json] [--build DIR]
+    python3 benchmarks/bench_m4.py [--json out.json] [--build DIR] [--accuracy]
 
 * instructions: tests/c/m4_points.c built with -DM4_MEASURE runs each agent's step on 61
   points of the Python closed loop (t = 0 and every steps/60-th period) under `qemu-system-arm -icount
@@ -15,7 +15,16 @@ double: instructions per step, stack, flash and RAM per controller.
   minus the same program without the call, -O2 -ffunction-sections -fdata-sections
   -Wl,--gc-sections (libm functions included).
 
-Needs arm-none-eabi-gcc, newlib and qemu-system-arm.  Prints one table.
+* accuracy (--accuracy): the same points through the step built for the host and the M4
+  in double and float (tests/c/m4_points.c without -DM4_MEASURE): per build against the
+  host double, the largest |du| over the agent's input scale (max |u| of its points, at
+  least 1), the largest relative |dH| and the calls bit-identical in u, eps and H; and the
+  C harness's float32 closed loop against its double one: robustness and min H per agent,
+  and the largest |du|.  These are the "observed" figures of the README's firmware
+  section; tests/test_firmware.py asserts the tolerances.
+
+Needs arm-none-eabi-gcc, newlib and qemu-system-arm.  Prints one table (two with
+--accuracy).
 """
 
 from __future__ import annotations
@@ -34,7 +43,11 @@ for p in (ROOT, ROOT / "tests"):
 
 import cbuild  # noqa: E402
 import m4run  # noqa: E402
+import numpy as np  # noqa: E402
 from tfcbf_gen import api  # noqa: E402
+from tfcbf_gen.c_harness import harness_dir  # noqa: E402
+from tfcbf_gen.robustness import robustness  # noqa: E402
+from tfcbf_gen.trajio import read_csv  # noqa: E402
 from tfcbf_gen.firmware import M4_FLAGS, M4_LINK  # noqa: E402
 
 FOLDER = ROOT / "generated" / "paper_example"
@@ -89,7 +102,8 @@ def _frames(build: Path, real: str) -> dict[str, int]:
             for m in re.finditer(rf":{NAME}_(\w+)_step\s+(\d+)", su)}
 
 
-def measure(build: Path) -> dict:
+def points(build: Path):
+    """The design and the points header of the paper example's Python closed loop."""
     build.mkdir(parents=True, exist_ok=True)
     design = api.build(ROOT / "specs" / "paper_example.toml")
     man = json.loads((FOLDER / "manifest.json").read_text())
@@ -97,6 +111,75 @@ def measure(build: Path) -> dict:
     header = m4run.write_points_header(build / "points.h", design,
                                        m4run.record_points(design, traj,
                                                            design.spec.steps // N_POINTS))
+    return design, header
+
+
+def accuracy(build: Path, design, header: Path) -> dict:
+    """Float and M4 steps against the host double step on the recorded points, and the
+    float32 C closed loop against the double one (see the module docstring)."""
+    calls = {}
+    for target in ("host", "m4"):
+        for real in ("double", "float"):
+            exe = m4run.build(FOLDER, NAME, header, build / f"acc_{target}_{real}",
+                              target=target, real=real)
+            calls[target, real] = m4run.parse_calls(m4run.run(exe, target))
+    ref = calls["host", "double"]
+    steps = {}
+    for key in (("m4", "double"), ("host", "float"), ("m4", "float")):
+        du = dh = 0.0
+        same = 0
+        for b in design.agents:
+            mine = [c for c in ref if c.agent == b.agent.name]
+            theirs = [c for c in calls[key] if c.agent == b.agent.name]
+            scale = max([1.0] + [abs(v) for c in mine for v in c.u])
+            for a, c in zip(mine, theirs):
+                assert a.status == c.status, (key, a, c)
+                du = max(du, max(abs(x - y) for x, y in zip(a.u, c.u)) / scale)
+                if np.isfinite(a.H):
+                    dh = max(dh, abs(a.H - c.H) / max(1.0, abs(a.H)))
+                same += (a.u, a.eps, a.H) == (c.u, c.eps, c.H)
+        steps["/".join(key)] = {"du_over_scale": du, "dH_relative": dh,
+                                "bit_identical": same, "calls": len(ref)}
+    runs = {}
+    for real, cflags in (("double", "-O2"), ("float", "-O2 -DTFCBF_REAL_FLOAT")):
+        out = build / f"harness_{real}"
+        cbuild.run(["make", "-s", "-C", harness_dir(), f"GEN={FOLDER}", f"NAME={NAME}",
+                    f"BUILD={out}", f"CFLAGS={cflags}"], quiet=False)
+        csv = build / f"loop_{real}.csv"
+        cbuild.run([out / "harness", csv])
+        runs[real] = read_csv(csv)
+    rob = {k: robustness(design.spec, v) for k, v in runs.items()}
+    data = {k: np.asarray(v.data) for k, v in runs.items()}
+    cols = runs["double"].columns
+    loop = {}
+    for a in design.spec.agents:
+        hd, hf = (data[k][:, cols.index(f"{a.name}.H")] for k in ("double", "float"))
+        fin = np.isfinite(hd)
+        ui = [i for i, c in enumerate(cols) if c.startswith(f"{a.name}.u")]
+        loop[a.name] = {"robustness_double": rob["double"][a.name].robustness,
+                        "robustness_float": rob["float"][a.name].robustness,
+                        "min_H_difference": abs(np.min(hd[fin]) - np.min(hf[fin])),
+                        "max_du": float(np.max(np.abs(data["double"][:, ui]
+                                                      - data["float"][:, ui])))}
+    return {"steps": steps, "closed_loop": loop}
+
+
+def accuracy_table(acc: dict) -> str:
+    out = ["| against the host double step | max \\|du\\| / input scale | max relative "
+           "\\|dH\\| | calls bit-identical |", "|---|---|---|---|"]
+    for key, v in acc["steps"].items():
+        out.append(f"| {key} | {v['du_over_scale']:.2g} | {v['dH_relative']:.2g} | "
+                   f"{v['bit_identical']} of {v['calls']} |")
+    out += ["", "| float32 C closed loop vs double | robustness (double) | \\|robustness "
+            "difference\\| | \\|min H difference\\| | max \\|du\\| |", "|---|---|---|---|---|"]
+    for a, v in acc["closed_loop"].items():
+        diff = abs(v["robustness_double"] - v["robustness_float"])
+        out.append(f"| {a} | {v['robustness_double']:.6g} | {diff:.2g} | "
+                   f"{v['min_H_difference']:.2g} | {v['max_du']:.2g} |")
+    return "\n".join(out)
+
+
+def measure(build: Path, design, header: Path) -> dict:
     agents = [b.agent.name for b in design.agents]
     result = {}
     for real in ("float", "double"):
@@ -138,13 +221,20 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", type=Path)
     ap.add_argument("--build", type=Path, default=ROOT / "benchmarks" / "build" / "m4")
+    ap.add_argument("--accuracy", action="store_true",
+                    help="also the float and M4 steps and the float32 closed loop against "
+                         "the double ones")
     args = ap.parse_args()
-    r = measure(args.build)
+    design, header = points(args.build)
+    r = measure(args.build, design, header)
     print(table(r))
     f = r["float"]
     print(f"\ntargets (float32): r1 mean {f['agents']['r1']['instructions_mean']:,.0f} <= 3,000 "
           f"instructions; worst stack {max(v['stack_high_water'] for v in f['agents'].values())}"
           f" B <= 400 B; all three {f['flash_all'] / 1024:.1f} KB <= 16 KB of flash")
+    if args.accuracy:
+        r["accuracy"] = accuracy(args.build, design, header)
+        print("\n" + accuracy_table(r["accuracy"]))
     if args.json:
         args.json.write_text(json.dumps(r, indent=2, sort_keys=True) + "\n")
     return 0

@@ -61,3 +61,38 @@ def test_bench_quick_json(tmp_path):
     assert set(doc["targets"]) == {"c_agent_step_below_1us", "python_run_below_10s"}
     assert "one agent step of the paper example < 1 us" in proc.stdout
     assert "whole Python run < 10 s" in proc.stdout
+
+
+@pytest.mark.slow
+def test_bench_m4_runs_and_reports_every_figure(tmp_path):
+    """benchmarks/bench_m4.py (the README's firmware table and its "observed" accuracy
+    figures) runs end to end on QEMU; its JSON holds every number, positive and finite.
+    The targets are reported by the benchmark, not asserted here; the accuracy tolerances
+    are tests/test_firmware.py's."""
+    out = tmp_path / "m4.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_m4.py"),
+                           "--accuracy", "--json", str(out), "--build", str(tmp_path / "b")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "targets (float32): r1 mean" in proc.stdout
+    doc = json.loads(out.read_text())
+    for real in ("float", "double"):
+        assert set(doc[real]["agents"]) == set(AGENTS)
+        for a, v in doc[real]["agents"].items():
+            assert v["calls"] == 61, (real, a)
+            for key in ("instructions_mean", "instructions_max", "stack_high_water",
+                        "step_frame", "flash"):
+                assert math.isfinite(v[key]) and v[key] > 0, (real, a, key, v[key])
+            assert v["instructions_max"] >= v["instructions_mean"]
+            assert v["stack_high_water"] > v["step_frame"]
+        assert doc[real]["flash_all"] > max(v["flash"] for v in doc[real]["agents"].values())
+    # float32 is the cheaper build on a single-precision FPU
+    assert (doc["float"]["agents"]["r1"]["instructions_mean"]
+            < doc["double"]["agents"]["r1"]["instructions_mean"] / 5)
+    acc = doc["accuracy"]
+    assert set(acc["steps"]) == {"m4/double", "host/float", "m4/float"}
+    for v in acc["steps"].values():
+        assert v["calls"] == 183 and 0 <= v["bit_identical"] <= v["calls"]
+        assert math.isfinite(v["du_over_scale"]) and math.isfinite(v["dH_relative"])
+    assert acc["steps"]["m4/float"]["bit_identical"] < 183  # float is not the double code
+    assert set(acc["closed_loop"]) == set(AGENTS)
