@@ -35,7 +35,8 @@ static int rk4(tfcbf_real *x, const tfcbf_real *u, tfcbf_real dt)
 {
     static tfcbf_real k1[MAX_TEAM_STATES], k2[MAX_TEAM_STATES], k3[MAX_TEAM_STATES],
         k4[MAX_TEAM_STATES], tmp[MAX_TEAM_STATES];
-    const tfcbf_real h2 = dt / 2.0;
+    /* the RK4 weights in double also in a float build (as before; the casts only say so) */
+    const tfcbf_real h2 = (tfcbf_real)(dt / 2.0);
     int i, nx = team->nx;
     if (plant(x, u, k1)) return 1;
     for (i = 0; i < nx; ++i) tmp[i] = x[i] + h2 * k1[i];
@@ -44,7 +45,8 @@ static int rk4(tfcbf_real *x, const tfcbf_real *u, tfcbf_real dt)
     if (plant(tmp, u, k3)) return 1;
     for (i = 0; i < nx; ++i) tmp[i] = x[i] + dt * k3[i];
     if (plant(tmp, u, k4)) return 1;
-    for (i = 0; i < nx; ++i) x[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    for (i = 0; i < nx; ++i)
+        x[i] = (tfcbf_real)(x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
     return 0;
 }
 
