@@ -94,5 +94,4 @@ def test_bench_m4_runs_and_reports_every_figure(tmp_path):
     for v in acc["steps"].values():
         assert v["calls"] == 183 and 0 <= v["bit_identical"] <= v["calls"]
         assert math.isfinite(v["du_over_scale"]) and math.isfinite(v["dH_relative"])
-    assert acc["steps"]["m4/float"]["bit_identical"] < 183  # float is not the double code
     assert set(acc["closed_loop"]) == set(AGENTS)

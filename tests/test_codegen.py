@@ -891,11 +891,13 @@ def test_output_that_is_a_file_is_a_clean_error(small_spec_path, tmp_path):
 
 def test_equal_constant_arrays_are_defined_once_and_each_config_gets_its_own_values(gen):
     """An agent's weights, bounds and deactivation times equal to an earlier agent's are not
-    repeated (flash on a team of like robots): every array is defined once, no two with the
-    same initialiser, and each config points at an array holding its own agent's values."""
+    repeated (flash on a team of like robots): no two arrays of one kind with the same
+    initialiser, and each config points at an array holding its own agent's values."""
     text = gen.files[f"{gen.name}.c"].decode()
     defs = dict(re.findall(r"^static const tfcbf_real (\w+)\[\d+\] = \{(.*)\};$", text, re.M))
-    assert len(set(defs.values())) == len(defs), "two arrays with the same values"
+    for kind in ("input_weight", "u_min", "u_max", "deactivation"):
+        mine = [v for k, v in defs.items() if k.endswith(f"_{kind}")]
+        assert len(set(mine)) == len(mine), f"two {kind} arrays with the same values"
     shared = 0
     for b in gen.design.agents:
         a, prefix = b.agent, f"{gen.name}_{b.agent.name}"
@@ -910,3 +912,21 @@ def test_equal_constant_arrays_are_defined_once_and_each_config_gets_its_own_val
         deact = re.search(r"\.deactivation = (\w+),", config).group(1)
         assert f"tfcbf_mask({b.p}, {deact}, t, mask)" in text  # Step C reads the same array
     assert shared > 0  # both specs have agents with equal bounds
+
+
+def test_the_generator_refuses_weights_or_a_box_the_qp_would_reject():
+    """The generated step trusts its weights and box (tfcbf_qp_solve_row), so the generator
+    checks them, in double and rounded to float: a Spec built in code (no parser) with a
+    zero weight, a weight that is 0 in float, or an empty box is refused."""
+    import dataclasses
+
+    from tfcbf_gen.errors import SpecError
+
+    a = load_spec(SPECS / "paper_example.toml").agents[0]
+    codegen._check_qp_data(a)  # as the parser leaves it: accepted
+    bad = [dataclasses.replace(a, tuning=dataclasses.replace(a.tuning, input_weight=0.0)),
+           dataclasses.replace(a, tuning=dataclasses.replace(a.tuning, slack_weight=1e-50)),
+           dataclasses.replace(a, u_min=(-1.0, 2.0, -1.0), u_max=(1.0, 1.0, 1.0))]
+    for agent, real in zip(bad, ("double", "float", "double")):
+        with pytest.raises(SpecError, match=f"fail the QP's check in {real}"):
+            codegen._check_qp_data(agent)

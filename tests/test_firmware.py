@@ -198,13 +198,18 @@ def test_every_firmware_file_passes_the_double_and_float_gates(folders, cc_name,
 def test_the_readme_lists_the_libm_functions_each_build_calls(folders, tmp_path):
     """The folder README's libm lists are those the controller objects call on the M4:
     every libm name `nm -u` shows is listed for its build, and every listed one is called
-    or one the compiler inlines (fabs; sqrt, fmin, fmax in float).  The float build lists no
-    powf: tfcbf_rho evaluates exp(gamma log r) there."""
+    or one the compiler inlines (fabs; sqrt, fmin, fmax in float); also with the hard-row
+    runtime (tests/specs/safety_swap.toml).  The float build lists no powf: tfcbf_rho
+    evaluates exp(gamma log r) there."""
     arm = cbuild.find_tool("arm-none-eabi-gcc")
     nm = _nm(arm)
     libm_double = DOUBLE_LIBM
     libm_float = {f + "f" for f in DOUBLE_LIBM}
-    for name, (_, _, folder) in folders.items():
+    every = {name: folder for name, (_, _, folder) in folders.items()}
+    hard = api.build(ROOT / "tests" / "specs" / "safety_swap.toml")  # the hard-row runtime
+    every[hard.spec.name] = tmp_path / hard.spec.name
+    codegen.write_folder(codegen.generate_files(hard, api.deltas(hard)), every[hard.spec.name])
+    for name, folder in every.items():
         readme = (folder / "README.md").read_text()
         m = re.search(r"libm functions needed: (.*?); in the float build (.*?)\n\(", readme,
                       re.S)
@@ -216,13 +221,109 @@ def test_the_readme_lists_the_libm_functions_each_build_calls(folders, tmp_path)
                 ("double", DOUBLE_GATE, libm_double, {"fabs"}),
                 ("float", FLOAT_GATE, libm_float, {"fabsf", "sqrtf", "fminf", "fmaxf"})):
             called = set()
-            for f in ("{n}.c", "{n}_fns.c", "tfcbf_step.c", "tfcbf_qp.c", "tfcbf_status.c"):
-                src = folder / f.format(n=name)
+            for src in [folder / f"{name}.c", folder / f"{name}_fns.c",
+                        *sorted(folder.glob("tfcbf_*.c"))]:
                 obj = tmp_path / f"{name}-{src.stem}-{real}.o"
                 cbuild.run([arm, *flags, "-O2", *M4_FLAGS, f"-I{folder}", "-c", src, "-o", obj])
                 called |= set(cbuild.run([nm, "-u", obj]).stdout.split()) & names
             assert called <= listed[real], (name, real, called - listed[real])
             assert listed[real] - called <= inline, (name, real, listed[real] - called)
+
+
+FENV_C = r"""
+#include <fenv.h>
+#include <math.h>
+#include <stdio.h>
+
+#include "paper_example.h"
+
+#pragma STDC FENV_ACCESS ON
+
+/* Every entry of xbar and t in turn set to +inf, -inf and NaN: status TFCBF_ERR_NONFINITE
+ * and no floating-point exception raised (an FPU trap would fire on one). */
+int main(void)
+{
+    const tfcbf_real bad[3] = {(tfcbf_real)INFINITY, -(tfcbf_real)INFINITY, (tfcbf_real)NAN};
+    tfcbf_real x[9] = {0, 0, 0, 1, 1, 0, -1, 2, 0};
+    tfcbf_real u[3], eps, H, keep;
+    int i, k, status, fails = 0;
+    for (i = -1; i < 9; ++i) {
+        for (k = 0; k < 3; ++k) {
+            tfcbf_real t = TFCBF_R(1.0);
+            if (i < 0) {
+                t = bad[k];
+            } else {
+                keep = x[i];
+                x[i] = bad[k];
+            }
+            feclearexcept(FE_ALL_EXCEPT);
+            status = paper_example_r1_step(x, t, u, &eps, &H);
+            if (status != TFCBF_ERR_NONFINITE || fetestexcept(FE_ALL_EXCEPT & ~FE_INEXACT)) {
+                printf("entry %d value %d: status %d, exceptions 0x%x\n", i, k, status,
+                       (unsigned)fetestexcept(FE_ALL_EXCEPT));
+                ++fails;
+            }
+            if (i >= 0) {
+                x[i] = keep;
+            }
+        }
+    }
+    return fails != 0;
+}
+"""
+
+
+@pytest.mark.parametrize("cc_name", ["gcc", "clang"])
+@pytest.mark.parametrize("real", ["double", "float"])
+def test_a_non_finite_state_raises_no_floating_point_exception(cc_name, real, tmp_path):
+    """The step's entry check tests the encodings of t and xbar, so a NaN or infinite input
+    returns TFCBF_ERR_NONFINITE without a floating-point operation on it: no exception
+    flag is raised (firmware that enables the invalid-operation trap would otherwise take
+    it).  A check written as x - x or x * 0 fails this test."""
+    cc = cbuild.require_compiler(cc_name)
+    src = tmp_path / "fenv.c"
+    src.write_text(FENV_C)
+    exe = tmp_path / "fenv"
+    defs = ["-DTFCBF_REAL_FLOAT"] if real == "float" else []
+    files = [PAPER / f for f in ("paper_example.c", "paper_example_fns.c", "tfcbf_step.c",
+                                 "tfcbf_qp.c", "tfcbf_status.c")]
+    cbuild.run([cc, "-O2", "-std=c99", "-ffp-contract=off", *defs, f"-I{PAPER}", src, *files,
+                "-o", exe, "-lm"], quiet=False)
+    proc = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout
+
+
+def test_step_solve_still_checks_the_weights_and_the_box(tmp_path):
+    """tfcbf_step_solve (public) rejects bad weights and bounds as before; only the
+    generated step's own path (tfcbf_step_finish) trusts its constant data."""
+    src = tmp_path / "solve.c"
+    src.write_text(r"""
+#include <stdio.h>
+#include "tfcbf_step.h"
+int main(void)
+{
+    tfcbf_real q_bad[2] = {1.0, 0.0}, q[2] = {1.0, 1.0};
+    tfcbf_real lo[2] = {-1.0, 2.0}, hi[2] = {1.0, 1.0}, lo_ok[2] = {-1.0, -1.0};
+    tfcbf_real a[2] = {1.0, 1.0}, work[4], u[2], eps;
+    tfcbf_agent_config cfg = {0};
+    int s1, s2, s3;
+    cfg.n = 2; cfg.m = 2; cfg.p = 1; cfg.slack_weight = 1.0;
+    cfg.input_weight = q_bad; cfg.u_min = lo_ok; cfg.u_max = hi;
+    s1 = tfcbf_step_solve(&cfg, a, 1.0, work, u, &eps);
+    cfg.input_weight = q; cfg.u_min = lo;
+    s2 = tfcbf_step_solve(&cfg, a, 1.0, work, u, &eps);
+    cfg.u_min = lo_ok;
+    s3 = tfcbf_step_solve(&cfg, a, 1.0, work, u, &eps);
+    printf("%d %d %d\n", s1, s2, s3);
+    return 0;
+}
+""")
+    cc = cbuild.require_compiler("gcc")
+    exe = tmp_path / "solve"
+    cbuild.run([cc, "-O2", "-std=c99", f"-I{PAPER}", src, PAPER / "tfcbf_step.c",
+                PAPER / "tfcbf_qp.c", "-o", exe, "-lm"], quiet=False)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["-3", "-4", "0"], out  # TFCBF_ERR_WEIGHT, TFCBF_ERR_BOUNDS, TFCBF_OK
 
 
 def test_the_nm_gate_can_fail(folders, tmp_path):

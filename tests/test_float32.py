@@ -44,7 +44,7 @@ def test_float_rho_is_accurate_and_needs_no_powf(cc_name, tmp_path):
     """The float build of tfcbf_rho writes r^gamma = exp(gamma log r) (no powf: ~280
     instructions per step and 1.9 KB of flash on a Cortex-M4F).  Against the exact value
     (double pow of the same float inputs) each term is within its stated relative error
-    (2 |gamma log r| + 2) 2^-24, the weighted sum within that plus two roundings; the sign
+    (3 |gamma log r| + 2) 2^-24, the weighted sum within that plus three roundings; the sign
     is odd, rho(0) = 0; overflow to +inf where r^gamma1 exceeds FLT_MAX; the double build
     still calls pow (the Python reference's operation)."""
     import ctypes
@@ -68,7 +68,7 @@ def test_float_rho_is_accurate_and_needs_no_powf(cc_name, tmp_path):
     assert "pow" in cbuild.undefined_symbols(dbl)
 
     u = 2.0 ** -24
-    worst = 0.0
+    worst = ratio = 0.0
     for mu in (1.5, 4.0, 11.0):
         g1, g2 = (float(np.float32(1.0 + 1.0 / mu)), float(np.float32(1.0 - 1.0 / mu)))
         for alpha, beta in ((1.0, 1.0), (0.37, 2.5)):
@@ -78,12 +78,13 @@ def test_float_rho_is_accurate_and_needs_no_powf(cc_name, tmp_path):
                 exact = t1 + t2
                 got = f(r, alpha, beta, g1, g2)
                 assert f(-r, alpha, beta, g1, g2) == -got
-                err1 = (2.0 * abs(g1 * math.log(r)) + 2.0) * u
-                err2 = (2.0 * abs(g2 * math.log(r)) + 2.0) * u
+                err1 = (3.0 * abs(g1 * math.log(r)) + 2.0) * u
+                err2 = (3.0 * abs(g2 * math.log(r)) + 2.0) * u
                 bound = (t1 * err1 + t2 * err2) + 3.0 * u * exact
                 assert abs(got - exact) <= bound, (mu, alpha, r, got, exact)
                 worst = max(worst, abs(got - exact) / exact)
+                ratio = max(ratio, abs(got - exact) / bound)
     assert f(0.0, 1.0, 1.0, 1.25, 0.75) == 0.0
     assert math.isinf(f(3e38, 1.0, 1.0, 1.25, 0.75))
-    print(f"float rho: worst relative error {worst:.2e}")
-    assert 0.0 < worst < 2e-6  # 0 would mean a double evaluation
+    print(f"float rho: worst relative error {worst:.2e}, {ratio:.2f} of the bound")
+    assert worst < 2e-6

@@ -21,16 +21,19 @@ from string import Template
 from typing import TYPE_CHECKING
 
 import casadi as ca
+import numpy as np
 
-from . import __version__, buildflags, firmware
+from . import __version__, buildflags, firmware, qp
 from .barrier import AgentBarrier, Design, xbar_map
 from .cfloat import MATH_MACROS, c_real, float_clean
+from .errors import SpecError
 from .folders import diff_folder, write_folder  # noqa: F401 (the API of this module)
 from .jsonio import to_json
 from .models import dynamics_function, plant_function
 from .safety import SafetyRows, build_rows
 
 if TYPE_CHECKING:  # pragma: no cover - codegen reads .value and .method, nothing else
+    from .spec import Agent
     from .analysis import DeltaEstimate
 
 RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
@@ -136,26 +139,43 @@ def _eval_code(prefix: str, sampled: bool) -> dict[str, str]:
 
 
 def _arrays(prefix: str, arrays: dict[str, tuple[int, str]],
-            shared: dict[tuple[int, str], str]) -> dict[str, str]:
+            shared: dict[tuple[str, int, str], str]) -> dict[str, str]:
     """Definitions and references of an agent's constant arrays (kind -> (length, literal
-    text)).  An array equal to one an earlier agent defined is not repeated: the config
-    points at the first (a team of like robots shares its weights and bounds; flash)."""
+    text)).  An array equal to the same kind of array of an earlier agent is not repeated:
+    the config points at the first (a team of like robots shares its weights and bounds;
+    flash)."""
     out = {}
-    for kind, key in arrays.items():
-        name = shared.setdefault(key, f"{prefix}_{kind}")
+    for kind, (length, text) in arrays.items():
+        name = shared.setdefault((kind, length, text), f"{prefix}_{kind}")
         out[f"{kind}_ref"] = name
         out[f"{kind}_array"] = (
-            f"static const tfcbf_real {name}[{key[0]}] = {{{key[1]}}};\n"
+            f"static const tfcbf_real {name}[{length}] = {{{text}}};\n"
             if name == f"{prefix}_{kind}" else f"/* {kind}: equal to {name} */\n")
     return out
 
 
-def _agent_code(code: AgentCode, shared: dict[tuple[int, str], str]) -> tuple[str, str]:
+def _check_qp_data(a: Agent) -> None:
+    """The generated step's QP trusts its weights and box (``tfcbf_qp_solve_row``): they
+    must pass the QP's own check in double and rounded to float.  A validated spec always
+    does (its accepted ranges); a ``Spec`` built in code might not."""
+    m = a.model.m
+    for real, to in (("double", float), ("float", lambda v: float(np.float32(v)))):
+        status = qp.check_weights_box(m, [to(v) for v in a.input_weight],
+                                      to(a.tuning.slack_weight), [to(v) for v in a.u_min],
+                                      [to(v) for v in a.u_max], [0.0] * m)
+        if status != qp.STATUS_OK:
+            raise SpecError(f"agents[{a.index}]", f"agent {a.name}: input_weight, "
+                            f"slack_weight, u_min, u_max fail the QP's check in {real} "
+                            f"({qp.STATUS_MESSAGES[status]})")
+
+
+def _agent_code(code: AgentCode, shared: dict[tuple[str, int, str], str]) -> tuple[str, str]:
     """(declarations, definitions) of one agent; ``shared``: the constant arrays defined so
-    far (literal -> name), updated."""
+    far ((kind, length, literal) -> name), updated."""
     b, prefix = code.barrier, code.prefix
     a = b.agent
     t = a.tuning
+    _check_qp_data(a)
     data = _arrays(prefix, {"input_weight": (a.model.m, _reals(a.input_weight)),
                             "u_min": (a.model.m, _reals(a.u_min)),
                             "u_max": (a.model.m, _reals(a.u_max)),
@@ -270,7 +290,7 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     files = _casadi_files(f"{name}_fns", fns)
     plant = plant_function(spec)
     files.update(_casadi_files(f"{name}_plant", [plant], guard=False))
-    shared: dict[tuple[int, str], str] = {}
+    shared: dict[tuple[str, int, str], str] = {}
     decls, bodies = zip(*(_agent_code(c, shared) for c in codes))
     xbar_doc = "; ".join(f"{c.barrier.agent.name}: {', '.join(c.barrier.neighbours)}"
                          for c in codes)
@@ -298,7 +318,8 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
         extra_srcs=" tfcbf_qpn.c tfcbf_qpn_core.c tfcbf_safety.c" if safety else "").encode()
     files.update(firmware.integration_files(
         design, {c.barrier.agent.name: c.delta.value for c in codes},
-        _libm(files[f"{name}_fns.c"], files["tfcbf_step.c"], files["tfcbf_qp.c"])))
+        _libm(files[f"{name}_fns.c"], *(files[f] for f in files if f.startswith("tfcbf_")
+                                          and f.endswith(".c")))))
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
 
@@ -321,21 +342,30 @@ def _libm(*c_texts: bytes) -> dict[str, list[str]]:
 
 
 def _branch(text: str, is_float: bool) -> str:
-    """``text`` without the lines of the other real type's branches of
-    ``#ifdef TFCBF_REAL_FLOAT`` / ``#ifndef TFCBF_REAL_FLOAT`` (``#else``, ``#endif``;
-    other conditionals are kept whole and only counted for nesting)."""
-    keep, stack = [], []  # stack: per open conditional, None or whether its branch is live
+    """``text`` without the lines of the other real type's branch of an
+    ``#ifdef TFCBF_REAL_FLOAT`` / ``#ifndef TFCBF_REAL_FLOAT`` (``#else``, ``#endif``).  Other
+    conditionals are kept whole and only counted for nesting.  Any other test of
+    TFCBF_REAL_FLOAT (``#if defined(...)``, ``#elif`` in its conditional) is an error: the
+    runtime does not use them, and a scan that misread one would list the wrong functions."""
+    keep, stack = [], []  # per open conditional: None, or whether its branch is live
     for line in text.splitlines():
-        word = line.strip().split()[:2]
-        directive = word[0] if word and word[0].startswith("#") else ""
-        if directive in ("#if", "#ifdef", "#ifndef"):
-            mine = len(word) > 1 and word[1] == "TFCBF_REAL_FLOAT" and directive != "#if"
-            stack.append((directive == "#ifdef") == is_float if mine else None)
-            continue
-        if directive == "#else" and stack and stack[-1] is not None:
+        stripped = line.strip()
+        words = stripped[1:].split() if stripped.startswith("#") else []
+        directive = words[0] if words else ""
+        if directive in ("if", "ifdef", "ifndef", "elif"):
+            mine = "TFCBF_REAL_FLOAT" in stripped
+            if directive == "elif" and (mine or (stack and stack[-1] is not None)):
+                raise ValueError(f"libm scan: #elif with TFCBF_REAL_FLOAT: {stripped!r}")
+            if mine and (directive == "if" or words[1:] != ["TFCBF_REAL_FLOAT"]):
+                raise ValueError(f"libm scan: write #ifdef/#ifndef TFCBF_REAL_FLOAT, not "
+                                 f"{stripped!r}")
+            if directive != "elif":
+                stack.append((directive == "ifdef") == is_float if mine else None)
+                continue
+        elif directive == "else" and stack and stack[-1] is not None:
             stack[-1] = not stack[-1]
             continue
-        if directive == "#endif" and stack:
+        elif directive == "endif" and stack:
             stack.pop()
             continue
         if all(live is not False for live in stack):
