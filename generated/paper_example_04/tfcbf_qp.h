@@ -102,8 +102,8 @@ int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
  * tfcbf_qp_solve with unom = NULL for weights and a box that are constant data checked
  * once, such as a generated controller's: q, p, lb, ub are trusted (the spec's validated
  * ranges, input_weight in [1e-6, 1e6], slack_weight in [1e-6, 1e12], finite bounds within
- * 1e9, lb <= ub, make tfcbf_qp_check_weights_box pass in float and in double; the project's
- * tests check it on every generated configuration).  Checks the pointers and the row
+ * 1e9, lb <= ub, make tfcbf_qp_check_weights_box pass in float and in double; the
+ * generator checks it for every configuration it writes, in double and rounded to float).  Checks the pointers and the row
  * (a, c finite) as tfcbf_qp_solve does, then computes exactly what it computes (the same
  * operations: equal results and statuses for valid weights and box).  Skipping the
  * per-call check of the constant data saves about 120 instructions per step on a

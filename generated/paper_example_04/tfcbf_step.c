@@ -23,6 +23,8 @@
  */
 #include "tfcbf_step.h"
 
+#include <stdint.h>
+
 #include "tfcbf_qp.h"
 
 /* No fused multiply-add, as in tfcbf_qp.c: the assembly of a and c must round as the
@@ -51,9 +53,10 @@ int tfcbf_mask(int p, const tfcbf_real *deactivation, tfcbf_real t, tfcbf_real *
  * tfcbf_gen/controller.py does (bit parity).  The float build writes r^gamma =
  * exp(gamma log r): one logf and two expf cost about 200 instructions on a Cortex-M4F where
  * two newlib powf cost about 480, and the link needs no powf (1.9 KB of flash with its
- * rintf).  Error of each term: log r is within one ulp, so gamma log r is within
- * (2 |gamma log r| + 1) u (u = 2^-24) absolutely and exp adds one ulp: relative error
- * <= (2 |gamma log r| + 2) u, e.g. 1.1e-6 at r = 1e3, gamma = 1.25 (powf: 1 ulp).  The
+ * rintf).  Error of each term (u = 2^-24; an ulp is at most 2u relative): log r is within
+ * 2u relatively and the product gamma log r adds u, so the exponent is within
+ * 3 u |gamma log r| absolutely, and exp adds one ulp: relative error
+ * <= (3 |gamma log r| + 2) u, e.g. 1.6e-6 at r = 1e3, gamma = 1.25 (powf: 1 ulp).  The
  * range is powf's: exp overflows to +inf exactly where r^gamma exceeds FLT_MAX (to within
  * that error), and underflows to 0 where r^gamma is below the smallest float.
  */
@@ -140,22 +143,48 @@ tfcbf_real tfcbf_step_cap(tfcbf_real c, tfcbf_real w, tfcbf_real vv, tfcbf_real 
     return c;
 }
 
+/* The encoding of a tfcbf_real as an unsigned integer: sign, exponent, fraction. */
+#ifdef TFCBF_REAL_FLOAT
+typedef uint32_t tfcbf_bits;
+#define TFCBF_BITS_MAGNITUDE UINT32_C(0x7FFFFFFF) /* all but the sign */
+#define TFCBF_BITS_EXPONENT UINT32_C(0x7F800000)  /* the exponent field */
+#else
+typedef uint64_t tfcbf_bits;
+#define TFCBF_BITS_MAGNITUDE UINT64_C(0x7FFFFFFFFFFFFFFF)
+#define TFCBF_BITS_EXPONENT UINT64_C(0x7FF0000000000000)
+#endif
+
+/* The magnitude bits of x: at least TFCBF_BITS_EXPONENT (exponent field all ones) exactly
+ * when x is infinite or NaN.  (A union reads the encoding, as C99 TC3 allows.) */
+static tfcbf_bits tfcbf_magnitude_bits(tfcbf_real x)
+{
+    union {
+        tfcbf_real r;
+        tfcbf_bits b;
+    } v;
+    v.r = x;
+    return v.b & TFCBF_BITS_MAGNITUDE;
+}
+
 int tfcbf_step_check(const tfcbf_real *xbar, int nbar, tfcbf_real t, const tfcbf_real *u,
                      const tfcbf_real *eps, const tfcbf_real *H)
 {
-    /* x - x is +0 for a finite x and NaN for an infinite or NaN one, and a sum of zeros
-     * stays 0 while a NaN term makes it NaN: one test for the whole state instead of one
-     * per entry (half the instructions on a Cortex-M4F). */
-    tfcbf_real z;
+    /* One integer comparison for the whole state: the largest magnitude encoding.  No
+     * floating-point operation touches a non-finite input, so an infinite or NaN state
+     * raises no floating-point exception (an FPU trap the firmware enabled would fire on
+     * x - x), and -ffinite-math-only cannot fold the test away. */
+    tfcbf_bits worst;
+    tfcbf_bits b;
     int i;
     if (xbar == 0 || u == 0 || eps == 0 || H == 0) {
         return TFCBF_ERR_ARG;
     }
-    z = t - t;
+    worst = tfcbf_magnitude_bits(t);
     for (i = 0; i < nbar; ++i) {
-        z += xbar[i] - xbar[i];
+        b = tfcbf_magnitude_bits(xbar[i]);
+        worst = b > worst ? b : worst;
     }
-    if (!TFCBF_ISFINITE(z)) {
+    if (worst >= TFCBF_BITS_EXPONENT) {
         return TFCBF_ERR_NONFINITE;
     }
     return t < TFCBF_R(0.0) ? TFCBF_ERR_TIME : TFCBF_OK;
@@ -195,8 +224,8 @@ int tfcbf_step_solve(const tfcbf_agent_config *cfg, const tfcbf_real *a, tfcbf_r
                      tfcbf_real *work, tfcbf_real *u, tfcbf_real *eps)
 {
     tfcbf_real lam;
-    return tfcbf_qp_solve_row(cfg->m, a, c, cfg->input_weight, cfg->slack_weight, cfg->u_min,
-                              cfg->u_max, work, u, eps, &lam);
+    return tfcbf_qp_solve(cfg->m, a, c, cfg->input_weight, cfg->slack_weight, cfg->u_min,
+                          cfg->u_max, 0, work, u, eps, &lam);
 }
 
 int tfcbf_step_finish(const tfcbf_agent_config *cfg, int status, tfcbf_real *scratch,

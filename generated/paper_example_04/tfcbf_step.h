@@ -9,7 +9,9 @@
  *
  * a = g_k^T dH/dx_k^T, c = delta - rho(H) - dH/dt - dH/dx_k f_k), caps c for the sampled
  * loop when cfg->sampled (tfcbf_step_directions(), tfcbf_step_cap(); the maths is in
- * tfcbf_step.c) and solves the QP exactly with tfcbf_step_solve() (tfcbf_qp.h).  The same
+ * tfcbf_step.c) and solves the QP exactly (tfcbf_qp.h): a step without hard rows through
+ * tfcbf_step_finish() and tfcbf_qp_solve_row(), its weights and box being checked
+ * constant data; tfcbf_step_solve() is the same QP with every input checked.  The same
  * arithmetic, in the same order, is in tfcbf_gen/controller.py; the closed loops agree bit
  * for bit.
  *
