@@ -293,6 +293,50 @@ def test_a_non_finite_state_raises_no_floating_point_exception(cc_name, real, tm
     assert proc.returncode == 0, proc.stdout
 
 
+def test_the_folder_readme_lists_every_status_and_what_the_outputs_hold(tmp_path):
+    """Every status of tfcbf_types.h (and the hard rows' TFCBF_QPN_INFEASIBLE) has a row in
+    the folder README's table, and the rows that say "nothing written" are true of the step:
+    a NULL pointer, a NaN or infinite input and t < 0 leave u, eps and H as they were."""
+    readme = (PAPER / "README.md").read_text()
+    table = readme[readme.index("| status | meaning | outputs |"):]
+    table = table[:table.index("\n\n")]
+    rows = re.findall(r"^\| (-?\d+)(?:, (-?\d+))? ", table, re.M)
+    listed = {int(v) for row in rows for v in row if v}
+    header = (PAPER / "tfcbf_types.h").read_text()
+    codes = {int(v) for v in re.findall(r"\bTFCBF_[A-Z_]+ = (-?\d+)", header)}
+    assert codes | {2} == listed, (codes, listed)
+    src = tmp_path / "untouched.c"
+    src.write_text(r"""
+#include <math.h>
+#include <stdio.h>
+#include "paper_example.h"
+int main(void)
+{
+    tfcbf_real x[9] = {0, 0, 0, 1, 1, 0, -1, 2, 0};
+    tfcbf_real u[3] = {7, 7, 7}, eps = 7, H = 7;
+    int s[4];
+    s[0] = paper_example_r1_step(x, -1.0, u, &eps, &H);
+    s[1] = paper_example_r1_step(x, (tfcbf_real)NAN, u, &eps, &H);
+    x[5] = (tfcbf_real)INFINITY;
+    s[2] = paper_example_r1_step(x, 1.0, u, &eps, &H);
+    s[3] = paper_example_r1_step(0, 1.0, u, &eps, &H);
+    printf("%d %d %d %d %g %g %g %g %g\n", s[0], s[1], s[2], s[3], (double)u[0], (double)u[1],
+           (double)u[2], (double)eps, (double)H);
+    return 0;
+}
+""")
+    cc = cbuild.require_compiler("gcc")
+    exe = tmp_path / "untouched"
+    files = [PAPER / f for f in ("paper_example.c", "paper_example_fns.c", "tfcbf_step.c",
+                                 "tfcbf_qp.c", "tfcbf_status.c")]
+    cbuild.run([cc, "-O2", "-std=c99", f"-I{PAPER}", src, *files, "-o", exe, "-lm"], quiet=False)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["-8", "-2", "-2", "-1", "7", "7", "7", "7", "7"], out
+    for code, text in ((-8, "nothing written"), (-2, "nothing written"), (-1, "nothing written")):
+        row = next(line for line in table.splitlines() if line.startswith(f"| {code} "))
+        assert row.rstrip(" |").endswith(text), row
+
+
 def test_step_solve_still_checks_the_weights_and_the_box(tmp_path):
     """tfcbf_step_solve (public) rejects bad weights and bounds as before; only the
     generated step's own path (tfcbf_step_finish) trusts its constant data."""
