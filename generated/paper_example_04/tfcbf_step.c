@@ -143,7 +143,8 @@ tfcbf_real tfcbf_step_cap(tfcbf_real c, tfcbf_real w, tfcbf_real vv, tfcbf_real 
     return c;
 }
 
-/* The encoding of a tfcbf_real as an unsigned integer: sign, exponent, fraction. */
+/* The encoding of a tfcbf_real as an unsigned integer of its width: sign, exponent,
+ * fraction (IEEE 754 binary32 / binary64, which the runtime assumes throughout). */
 #ifdef TFCBF_REAL_FLOAT
 typedef uint32_t tfcbf_bits;
 #define TFCBF_BITS_MAGNITUDE UINT32_C(0x7FFFFFFF) /* all but the sign */
