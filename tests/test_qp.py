@@ -425,15 +425,17 @@ BATCH_C = r"""
 #include <stddef.h>
 #include "tfcbf_qp.h"
 
+/* Every instance through tfcbf_qp_solve, or with row != 0 through tfcbf_qp_solve_row
+ * (unom then unused: NULL; weights and box trusted). */
 int tfcbf_test_batch(int n, int m, const tfcbf_real *a, const tfcbf_real *c,
                      const tfcbf_real *q, const tfcbf_real *p, const tfcbf_real *lb,
                      const tfcbf_real *ub, const tfcbf_real *unom, const int *use_unom,
-                     tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam, int *status);
+                     tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam, int *status, int row);
 
 int tfcbf_test_batch(int n, int m, const tfcbf_real *a, const tfcbf_real *c,
                      const tfcbf_real *q, const tfcbf_real *p, const tfcbf_real *lb,
                      const tfcbf_real *ub, const tfcbf_real *unom, const int *use_unom,
-                     tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam, int *status)
+                     tfcbf_real *u, tfcbf_real *eps, tfcbf_real *lam, int *status, int row)
 {
     tfcbf_real work[TFCBF_QP_WORK_SIZE(16)];
     int k;
@@ -442,33 +444,11 @@ int tfcbf_test_batch(int n, int m, const tfcbf_real *a, const tfcbf_real *c,
     }
     for (k = 0; k < n; ++k) {
         size_t o = (size_t)k * (size_t)m;
-        status[k] = tfcbf_qp_solve(m, a + o, c[k], q + o, p[k], lb + o, ub + o,
-                                   use_unom[k] ? unom + o : NULL, work, u + o,
-                                   eps + k, lam + k);
-    }
-    return 0;
-}
-
-/* The same instances through tfcbf_qp_solve_row (unom = NULL, weights and box trusted). */
-int tfcbf_test_batch_row(int n, int m, const tfcbf_real *a, const tfcbf_real *c,
-                         const tfcbf_real *q, const tfcbf_real *p, const tfcbf_real *lb,
-                         const tfcbf_real *ub, tfcbf_real *u, tfcbf_real *eps,
-                         tfcbf_real *lam, int *status);
-
-int tfcbf_test_batch_row(int n, int m, const tfcbf_real *a, const tfcbf_real *c,
-                         const tfcbf_real *q, const tfcbf_real *p, const tfcbf_real *lb,
-                         const tfcbf_real *ub, tfcbf_real *u, tfcbf_real *eps,
-                         tfcbf_real *lam, int *status)
-{
-    tfcbf_real work[TFCBF_QP_WORK_SIZE(16)];
-    int k;
-    if (m > 16) {
-        return -1;
-    }
-    for (k = 0; k < n; ++k) {
-        size_t o = (size_t)k * (size_t)m;
-        status[k] = tfcbf_qp_solve_row(m, a + o, c[k], q + o, p[k], lb + o, ub + o, work,
-                                       u + o, eps + k, lam + k);
+        status[k] = row ? tfcbf_qp_solve_row(m, a + o, c[k], q + o, p[k], lb + o, ub + o, work,
+                                             u + o, eps + k, lam + k)
+                        : tfcbf_qp_solve(m, a + o, c[k], q + o, p[k], lb + o, ub + o,
+                                         use_unom[k] ? unom + o : NULL, work, u + o,
+                                         eps + k, lam + k);
     }
     return 0;
 }
@@ -486,10 +466,8 @@ class CLib:
         arr = np.ctypeslib.ndpointer(dtype=real, flags="C_CONTIGUOUS")
         iarr = np.ctypeslib.ndpointer(dtype=np.intc, flags="C_CONTIGUOUS")
         f = self.lib.tfcbf_test_batch
-        f.argtypes = [ctypes.c_int, ctypes.c_int] + [arr] * 7 + [iarr] + [arr] * 3 + [iarr]
-        f.restype = ctypes.c_int
-        f = self.lib.tfcbf_test_batch_row
-        f.argtypes = [ctypes.c_int, ctypes.c_int] + [arr] * 6 + [arr] * 3 + [iarr]
+        f.argtypes = ([ctypes.c_int, ctypes.c_int] + [arr] * 7 + [iarr] + [arr] * 3 + [iarr]
+                      + [ctypes.c_int])
         f.restype = ctypes.c_int
         g = self.lib.tfcbf_qp_solve
         g.argtypes = [ctypes.c_int, ptr, ct, ptr, ct, ptr, ptr, ptr, ptr, ptr, ptr, ptr]
@@ -498,7 +476,9 @@ class CLib:
         h.argtypes = [ctypes.c_int]
         h.restype = ctypes.c_char_p
 
-    def batch(self, d):
+    def batch(self, d, row=False):
+        """Every instance through tfcbf_qp_solve, or (row) through tfcbf_qp_solve_row, which
+        does not use unom (NULL)."""
         n, m = d["a"].shape
         cv = {f: np.ascontiguousarray(d[f], dtype=self.real) for f in FIELDS}
         use = np.ascontiguousarray(np.any(d["unom"] != 0.0, axis=1), dtype=np.intc)
@@ -506,20 +486,8 @@ class CLib:
         eps = np.zeros(n, dtype=self.real)
         lam = np.zeros(n, dtype=self.real)
         status = np.zeros(n, dtype=np.intc)
-        rc = self.lib.tfcbf_test_batch(n, m, *(cv[f] for f in FIELDS), use, u, eps, lam, status)
-        assert rc == 0
-        return u, eps, lam, status
-
-    def batch_row(self, d):
-        """tfcbf_qp_solve_row on every instance (its unom is not used: NULL)."""
-        n, m = d["a"].shape
-        cv = {f: np.ascontiguousarray(d[f], dtype=self.real) for f in FIELDS}
-        u = np.zeros((n, m), dtype=self.real)
-        eps = np.zeros(n, dtype=self.real)
-        lam = np.zeros(n, dtype=self.real)
-        status = np.zeros(n, dtype=np.intc)
-        rc = self.lib.tfcbf_test_batch_row(n, m, *(cv[f] for f in FIELDS[:-1]), u, eps, lam,
-                                           status)
+        rc = self.lib.tfcbf_test_batch(n, m, *(cv[f] for f in FIELDS), use, u, eps, lam, status,
+                                       int(row))
         assert rc == 0
         return u, eps, lam, status
 
@@ -591,7 +559,7 @@ def test_c_solve_row_is_solve_without_the_weight_and_box_check(clibs, family):
             d0["a"][0, 0], d0["a"][1, -1] = math.nan, INF
             d0["c"][2], d0["c"][3] = -INF, math.nan
             ref = lib.batch(d0)
-            got = lib.batch_row(d0)
+            got = lib.batch(d0, row=True)
             assert list(ref[3][:4]) == [qp.STATUS_ERR_NONFINITE] * 4, (cc, m, ref[3][:4])
             assert np.array_equal(got[3], ref[3]), (cc, m)
             ok = ref[3] == 0
