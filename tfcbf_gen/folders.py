@@ -44,7 +44,7 @@ from pathlib import Path, PurePosixPath
 from typing import Iterator
 
 from .errors import TfcbfError
-from .fsio import cache_root, create_exclusive, describe, temp_name, write_error
+from .fsio import cache_root, create_exclusive, describe, read_bytes, temp_name, write_error
 
 MANIFEST = "manifest.json"
 _AT_FDCWD = -100
@@ -88,14 +88,17 @@ def _tree(root: Path) -> tuple[set[str], set[str]]:
     return {f.removeprefix("./") for f in files}, {d.removeprefix("./") for d in dirs}
 
 
+MAX_MANIFEST_BYTES = 1 << 20  # a manifest lists some twenty files
+
+
 def _manifest_files(root: Path) -> set[str] | None:
     """The files our manifest in ``root`` lists, or None if it is not our manifest."""
     try:
-        doc = json.loads((root / MANIFEST).read_text(encoding="utf-8"))
+        doc = json.loads(read_bytes(root / MANIFEST, MAX_MANIFEST_BYTES, "manifest"))
         if doc.get("tool") != "tfcbf_gen" or not isinstance(doc.get("files"), list):
             return None
         return {str(f) for f in doc["files"]} | {MANIFEST}
-    except (OSError, ValueError, AttributeError):
+    except (OSError, ValueError, AttributeError, TfcbfError):  # a FIFO, huge or not ours
         return None
 
 
@@ -119,7 +122,7 @@ def _remove_generated(root: Path) -> list[str]:
     for rel in ours:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(root / rel)
-    files, dirs = _tree(root)
+    _, dirs = _tree(root)
     for d in sorted(dirs, key=lambda s: -s.count("/")):
         with contextlib.suppress(OSError):
             os.rmdir(root / d)
