@@ -54,6 +54,8 @@ def build(name: str, files: dict[str, bytes], hdir: Path) -> Path:
         key_h.update(rel.encode() + b"\0" + files[rel])
     for src in SOURCES:
         key_h.update((hdir / src).read_bytes())
+    for var in ("CC", "CFLAGS"):  # make takes them from the environment
+        key_h.update(f"\0{var}={os.environ.get(var, '')}".encode())
     key = key_h.hexdigest()[:16]
     root = cache_root() / "harness" / f"{name}-{key}"
     exe = _valid(root, key)
