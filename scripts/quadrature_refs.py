@@ -32,17 +32,10 @@ from tfcbf_gen.fixedtime import exact_bounds  # noqa: E402
 
 DIGITS = 40
 
-# (a1, a2, mu, a3, target_factor or None): the cases of tests/test_fixedtime.py
-CASES = [
-    (3.3849168113818493, 13.079109947847344, 1.6394300783663507, -0.00011852667879823742, None),
-    (8.128619740877346, 169.22110259047406, 1.3966019802785778, 0.037510834688106814,
-     1.0028093824242168),
-    (0.4, 0.4, 4.0, 0.9713, 1.000001),
-    (1.0, 1.0, 4.0, 0.9741, 1.0001),
-    (0.05, 5.0, 1.2, 0.01, 1.001),
-    (2.0, 0.5, 10.0, -0.9, None),
-    (1.0, 1.0, 1.05, 3.0, 1.00001),
-]
+from test_fixedtime import HARD_CASES  # noqa: E402
+
+# (a1, a2, mu, a3, target_factor or None): the inputs of tests/test_fixedtime.py's cases
+CASES = [case[:-1] for case in HARD_CASES]
 
 
 def reference_T(a1, a2, mu, a3, target) -> mp.mpf:
@@ -85,11 +78,10 @@ def main() -> int:
         for *case, T in rows:
             print(f"    ({', '.join(repr(c) for c in case)}, {mp.nstr(T, 17)}),")
         return 0
-    from test_fixedtime import HARD_CASES
     bad = 0
     for (*case, T), ref in zip(rows, HARD_CASES, strict=True):
         rel = abs(float(T) - ref[-1]) / ref[-1]
-        ok = tuple(case) == tuple(ref[:-1]) and rel <= 1e-15
+        ok = rel <= 1e-15
         bad += not ok
         print(f"{'ok ' if ok else 'BAD'} {case}: mpmath {mp.nstr(T, 20)}, stored {ref[-1]!r}, "
               f"rel {rel:.1e}")

@@ -39,11 +39,10 @@ the repository (spec reference, method, architecture, C API).
 
 __version__ = "0.1.0"
 
-__all__ = ["__version__", "load_spec", "parse_spec", "build", "deltas", "simulate", "generate",
-           "robustness"]
-
 _API = {"load_spec": "spec", "parse_spec": "spec", "build": "api", "deltas": "api",
         "simulate": "api", "generate": "api", "robustness": "api"}
+
+__all__ = ["__version__", *_API]
 
 
 def __getattr__(name: str):

@@ -109,11 +109,11 @@ class EnvironmentProblem(TfcbfError):
 _BAD_PATH_ERRNOS = frozenset({errno.ENOTDIR, errno.EEXIST, errno.EISDIR, errno.ENAMETOOLONG})
 
 
-def output_error(exc: OSError, path, what: str) -> TfcbfError:
+def output_error(exc: OSError, path, what: str, tail: str = "") -> TfcbfError:
     """The error for ``exc`` raised while writing the output ``path``, named after it:
-    "PATH: error: cannot write WHAT: REASON"."""
+    "PATH: error: cannot write WHAT: REASON" (then ``tail``)."""
     cls = TfcbfError if exc.errno in _BAD_PATH_ERRNOS else EnvironmentProblem
-    err = cls(f"cannot write {what}: {exc.strerror or exc}")
+    err = cls(f"cannot write {what}: {exc.strerror or exc}{tail}")
     err.filename = str(path)
     return err
 

@@ -58,9 +58,7 @@ def write_error(exc: OSError, path, what: str, tail: str = "") -> TfcbfError:
     """The error for ``exc`` while writing ``path`` (``what``: "the trajectory CSV"): exit 2
     for a path that cannot be a file, exit 4 for the machine's problems (full disk,
     permissions), named after ``path`` (:func:`tfcbf_gen.errors.output_error`)."""
-    err = output_error(exc, path, what)
-    err.args = (f"cannot write {what}: {describe(exc)}{tail}",)
-    return err
+    return output_error(exc, path, what, tail)
 
 
 def temp_name(path: Path, kind: str = "tmp") -> Path:
@@ -124,10 +122,6 @@ def write_bytes(path: str | Path, data: bytes, what: str = "file") -> None:
     """Write ``data`` to ``path`` atomically (see :func:`atomic_file`)."""
     with atomic_file(path, what) as fh:
         fh.write(data)
-
-
-def write_text(path: str | Path, text: str, what: str = "file") -> None:
-    write_bytes(path, text.encode("utf-8"), what)
 
 
 class ReadError(TfcbfError):

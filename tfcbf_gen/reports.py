@@ -204,7 +204,7 @@ def compare_data(spec, qp: str = "tiny") -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         c = c_harness.run_c(design, d, Path(tmp) / "c.csv")
     ct = c.column("t")
-    if len(ct) != len(py.t):  # differing times are a deviation of column t, judged below
+    if len(ct) != len(py.t):  # equal lengths: differing times are a deviation of column t
         raise TfcbfError(f"the C trajectory has {len(ct)} samples to t = {ct[-1]:g} s, the "
                          f"Python one {len(py.t)} to t = {py.t[-1]:g} s; refusing to compare "
                          "runs that do not cover the same times")
@@ -214,19 +214,16 @@ def compare_data(spec, qp: str = "tiny") -> dict:
         return math.inf if np.isnan(diff).any() else float(np.max(diff, initial=0.0))
 
     err = dict.fromkeys(COMPARED, 0.0)
-    if len(py.t) != len(c.column("t")):
-        err = dict.fromkeys(COMPARED, math.inf)  # a run that stopped early differs everywhere
-    else:
-        err["t"] = worst(py.t - c.column("t"))
-        for a in spec.agents:
-            n = a.name
-            err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
-            err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
-            err["eps"] = max(err["eps"], worst(py.eps[n] - c.column(schema.slack(n))))
-            hp, hc = py.H[n], c.column(schema.barrier(n))
-            both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
-            with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
-                err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))
+    err["t"] = worst(py.t - ct)
+    for a in spec.agents:
+        n = a.name
+        err["x"] = max(err["x"], worst(py.x[n] - c.block(n, "x")))
+        err["u"] = max(err["u"], worst(py.u[n] - c.block(n, "u")))
+        err["eps"] = max(err["eps"], worst(py.eps[n] - c.column(schema.slack(n))))
+        hp, hc = py.H[n], c.column(schema.barrier(n))
+        both_inf = np.isinf(hp) & np.isinf(hc) & (np.sign(hp) == np.sign(hc))
+        with np.errstate(invalid="ignore"):  # inf - inf where both_inf masks it
+            err["H"] = max(err["H"], worst(np.where(both_inf, 0.0, hp - hc)))
     tol = TOLERANCE[qp]
     failed = [k for k in COMPARED if not err[k] <= tol]
     return {"max_abs_state_error": err["x"], "max_abs_input_error": err["u"],

@@ -37,7 +37,3 @@ Status.__doc__ = "The C runtime's ``tfcbf_status`` (``TFCBF_<NAME>``) as an IntE
 #: code -> the text ``tfcbf_status_message`` returns
 MESSAGES: dict[int, str] = {int(Status[name]): text for name, text in _TEXTS.items()}
 
-
-def message(code: int) -> str:
-    """What ``tfcbf_status_message(code)`` returns in C."""
-    return MESSAGES.get(int(code), "unknown status")

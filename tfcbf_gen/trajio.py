@@ -132,9 +132,4 @@ def _parse(path: Path, lines) -> Table:
             block, k = np.empty((_CHUNK, ncol)), 0
     if rows == 0:
         raise _fail(path, "", "the trajectory has a header but no samples")
-    data = np.empty((rows, ncol))
-    at = 0
-    for b in blocks + [block[:k]]:
-        data[at:at + len(b)] = b
-        at += len(b)
-    return Table(columns, data, str(path))
+    return Table(columns, np.concatenate(blocks + [block[:k]]), str(path))
