@@ -666,6 +666,25 @@ def test_float32_closed_loop_follows_the_double_one(tmp_path):
     assert not np.array_equal(xd, xf), "the float loop is a different computation"
 
 
+def test_every_source_the_build_files_list_is_in_the_folder(tmp_path):
+    """The folder's Makefile, CMakeLists.txt and example/Makefile name only files the folder
+    holds, also for a [safety] table that yields no hard row (no min_distance, no obstacle:
+    no hard-row runtime is copied, and none may be listed)."""
+    text = (ROOT / "tests" / "specs" / "safety_swap.toml").read_text()
+    text = text.replace("min_distance = 0.6\n", "").replace(
+        "obstacles = [ { center = [0.0, 0.0], radius = 0.5 } ]\n", "")
+    spec = tmp_path / "norows.toml"
+    spec.write_text(text.replace('name = "safety_swap"', 'name = "norows"'))
+    for path in (spec, ROOT / "tests" / "specs" / "safety_swap.toml"):
+        design = api.build(path)
+        files = codegen.generate_files(design, api.deltas(design))
+        for build in ("Makefile", "CMakeLists.txt", "example/Makefile"):
+            named = set(re.findall(r"\b(tfcbf_\w+)\.[co]\b", files[build].decode()))
+            missing = {n for n in named if f"{n}.c" not in files}
+            assert not missing, (design.spec.name, build, missing)
+        assert ("tfcbf_qpn.c" in files) == (path.name == "safety_swap.toml")
+
+
 def test_the_example_states_are_those_of_the_python_closed_loop():
     """example/main.c's states are the Python closed loop's at t = 0, 0.5, 1, 1.5 s (plus one
     inactive call after the last deactivation, on the last state)."""
@@ -674,7 +693,7 @@ def test_the_example_states_are_those_of_the_python_closed_loop():
     design = api.build(ROOT / "specs" / "paper_example.toml")
     man = json.loads((PAPER / "manifest.json").read_text())
     delta = {a["name"]: a["delta"] for a in man["agents"]}
-    samples = record_samples(design, delta)
+    samples = record_samples(design, delta, dict.fromkeys(delta))  # no hard rows
     traj = api.simulate(design, delta=delta)
     x = np.concatenate([traj.x[a.name] for a in design.spec.agents], axis=1)
     for b in design.agents:

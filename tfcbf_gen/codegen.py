@@ -186,7 +186,7 @@ def _agent_code(code: AgentCode, shared: dict[tuple[str, int, str], str]) -> tup
     subs = dict(agent=a.name, prefix=prefix, offsets=offsets, states=", ".join(a.model.states),
                 inputs=", ".join(a.model.inputs), PREFIX=prefix.upper(), model=a.model.kind,
                 neighbours=", ".join(b.neighbours), n=a.model.n, m=a.model.m, nbar=b.nbar,
-                p=b.p, own=b.own.start, nm=a.model.n * a.model.m,
+                p=b.p, own=b.own.start,
                 arrays="".join(data.pop(f"{k}_array") for k in ("input_weight", "u_min", "u_max")),
                 **data,
                 terms_doc="; ".join(d.term.text for d in b.terms).replace("*/", "* /"),
@@ -196,14 +196,13 @@ def _agent_code(code: AgentCode, shared: dict[tuple[str, int, str], str]) -> tup
                 sampled=int(t.constraint == "sampled"), dt=c_real(b.dt),
                 theta=c_real(t.sampled_step),
                 **_eval_code(prefix, t.constraint == "sampled"),
-                **_sizes(f"{prefix}_barrier", f"{prefix}_dyn", b.curvature.name()))
+                **_sizes(f"{prefix}_barrier", f"{prefix}_dyn", b.curvature.name(),
+                         *([code.safety.function.name()] if code.safety is not None else [])))
     parts = {"safety_data": "", "safety_eval": "", "step": "agent_step.c.in"}
     if code.safety is not None:  # the hard rows: their data, evaluation and one QP
         rows = code.safety
         subs.update(r=rows.count, rn=rows.count * a.model.n, safety_gain=_reals(rows.gains),
-                    rows_doc="; ".join(rows.labels),
-                    **_sizes(f"{prefix}_barrier", f"{prefix}_dyn", b.curvature.name(),
-                             rows.function.name()))
+                    rows_doc="; ".join(rows.labels))
         parts = {"safety_data": "agent_safety_data.c.in",
                  "safety_eval": "agent_safety_eval.c.in", "step": "agent_step_safety.c.in"}
     subs.update({k: _template(v).substitute(subs) if v else "" for k, v in parts.items()})
@@ -308,18 +307,21 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
     files[f"{name}_team.c"] = _team_code(design, codes, plant).encode()
     for rt in RUNTIME_FILES + (SAFETY_RUNTIME_FILES if safety else ()):
         files[rt] = _runtime(rt)
+    # the hard rows' runtime sources, for every build file that lists sources
+    safety_c = [f for f in SAFETY_RUNTIME_FILES if f.endswith(".c")] if safety else []
     files["Makefile"] = _template("Makefile.in").substitute(
         name=name, strict_flags=buildflags.make_words(buildflags.STRICT),
         casadi_flags=buildflags.make_words(buildflags.CASADI),
-        extra_objs=" tfcbf_qpn.o tfcbf_qpn_core.o tfcbf_safety.o" if safety else "").encode()
+        extra_objs="".join(f" {c[:-2]}.o" for c in safety_c)).encode()
     files["CMakeLists.txt"] = _template("CMakeLists.txt.in").substitute(
         name=name, cmake_strict_flags=buildflags.cmake_words(buildflags.STRICT),
         cmake_casadi_flags=buildflags.cmake_words(buildflags.CASADI),
-        extra_srcs=" tfcbf_qpn.c tfcbf_qpn_core.c tfcbf_safety.c" if safety else "").encode()
+        extra_srcs="".join(f" {c}" for c in safety_c)).encode()
     files.update(firmware.integration_files(
         design, {c.barrier.agent.name: c.delta.value for c in codes},
         _libm(files[f"{name}_fns.c"], *(files[f] for f in files if f.startswith("tfcbf_")
-                                          and f.endswith(".c")))))
+                                          and f.endswith(".c"))),
+        {c.barrier.agent.name: c.safety for c in codes}, safety_c))
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
 

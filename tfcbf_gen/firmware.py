@@ -21,10 +21,12 @@ from string import Template
 
 import numpy as np
 
+from . import buildflags
 from .barrier import Design, xbar_map
 from .cfloat import c_real
 from .controller import Controller
 from .fastfn import Evaluator
+from .safety import SafetyRows
 from .sim import euler, plant_function, rk4
 
 # Periods recorded for the example: t = 0 and every EXAMPLE_SPACING seconds after it.
@@ -56,7 +58,8 @@ def _template(name: str) -> str:
     return resources.files("tfcbf_gen").joinpath("templates", name).read_text()
 
 
-def record_samples(design: Design, deltas: dict[str, float]) -> dict[str, list[Sample]]:
+def record_samples(design: Design, deltas: dict[str, float],
+                   rows: dict[str, SafetyRows | None]) -> dict[str, list[Sample]]:
     """Per agent, the step inputs ``(t, xbar)`` of the Python closed loop (the same scheme as
     :func:`tfcbf_gen.sim.simulate`: ZOH over each period, the team plant integrated with the
     spec's integrator) at ``t = 0, 0.5, 1.0, 1.5`` s (clipped to the horizon), plus one call
@@ -64,8 +67,7 @@ def record_samples(design: Design, deltas: dict[str, float]) -> dict[str, list[S
     spec = design.spec
     every = max(1, round(EXAMPLE_SPACING / spec.dt))
     picks = sorted({min(k * every, spec.steps) for k in range(EXAMPLE_SAMPLES)})
-    from .safety import build_rows
-    ctrls = [Controller(b, deltas[b.agent.name], safety=build_rows(spec, b))
+    ctrls = [Controller(b, deltas[b.agent.name], safety=rows[b.agent.name])
              for b in design.agents]
     maps = [np.array(xbar_map(spec, b.neighbours)) for b in design.agents]
     F = Evaluator(plant_function(spec))
@@ -120,11 +122,11 @@ def example_main(design: Design, samples: dict[str, list[Sample]]) -> str:
         name=name, NAME=name.upper(), data="\n".join(data), calls="".join(calls))
 
 
-def example_makefile(name: str, safety: bool = False) -> str:
-    extra = " ../tfcbf_qpn.c ../tfcbf_qpn_core.c ../tfcbf_safety.c" if safety else ""
+def example_makefile(name: str, extra_sources: list[str]) -> str:
     return Template(_template("example_Makefile.in")).substitute(
         name=name, m4_flags=" ".join(M4_FLAGS), m4_link=" ".join(M4_LINK),
-        qemu=" ".join(QEMU_M4), extra_srcs=extra)
+        qemu=" ".join(QEMU_M4), std=buildflags.make_words(buildflags.CASADI),
+        extra_srcs="".join(f" ../{f}" for f in extra_sources))
 
 
 def _units(kind: str, names) -> list[str]:
@@ -165,16 +167,18 @@ def readme(design: Design, deltas: dict[str, float], libm: dict[str, list[str]])
         FIRST=f"{name}_{design.agents[0].agent.name}".upper())
 
 
-def integration_files(design: Design, deltas: dict[str, float],
-                      libm: dict[str, list[str]]) -> dict[str, bytes]:
+def integration_files(design: Design, deltas: dict[str, float], libm: dict[str, list[str]],
+                      rows: dict[str, SafetyRows | None],
+                      extra_sources: list[str]) -> dict[str, bytes]:
     """``README.md`` and ``example/*`` of the generated folder; ``libm``: the maths
-    functions the controller calls."""
+    functions the controller calls; ``rows``: each agent's hard rows (None: none);
+    ``extra_sources``: the runtime sources beyond the task-only ones (the hard rows')."""
     name = design.spec.name
-    samples = record_samples(design, deltas)
+    samples = record_samples(design, deltas, rows)
     return {
         "README.md": readme(design, deltas, libm).encode(),
         "example/main.c": example_main(design, samples).encode(),
-        "example/Makefile": example_makefile(name, design.spec.safety is not None).encode(),
+        "example/Makefile": example_makefile(name, extra_sources).encode(),
         "example/startup_mps2_an386.c": _template("example_startup.c").encode(),
         "example/mps2_an386.ld": _template("example_mps2_an386.ld").encode(),
     }
