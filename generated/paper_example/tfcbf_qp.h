@@ -41,8 +41,8 @@
  * O(m^2) for the m <= ~6 of a robot. Divisions are only by a_i != 0, q_i > 0,
  * p > 0 and slope >= 1/p > 0; an overflow (e.g. c p > DBL_MAX) is reported as
  * TFCBF_ERR_NUMERIC.  Every answer is finally checked against its constraint:
- * a.u + eps - c >= -TFCBF_QP_TOL (|c| + eps + sum |a_i u_i|), all finite; an
- * overflow that hides in an intermediate (1/p for p < 1/DBL_MAX, a_i^2/q_i for
+ * a.u + eps - c >= -TFCBF_QP_TOL (|c| + eps + sum |a_i| (|u_i| + |unom_i|)), all
+ * finite; an overflow that hides in an intermediate (1/p for p < 1/DBL_MAX, a_i^2/q_i for
  * |a_i| > 1.3e154 or a subnormal q_i) would otherwise give lam = 0 and a
  * violated constraint, and is reported as TFCBF_ERR_OVERFLOW. Results in the subnormal range (e.g. c ~ 1e-300) lose
  * relative precision, as any computation there does.
@@ -107,7 +107,8 @@ int tfcbf_qp_solve(int m, const tfcbf_real *a, tfcbf_real c,
  * (a, c finite) as tfcbf_qp_solve does, then computes exactly what it computes (the same
  * operations: equal results and statuses for valid weights and box).  Skipping the
  * per-call check of the constant data saves about 120 instructions per step on a
- * Cortex-M4F.  Never pass run-time weights or bounds here.
+ * Cortex-M4F (benchmarks/bench_m4.py, README "Firmware").  Never pass run-time weights or
+ * bounds here.
  */
 int tfcbf_qp_solve_row(int m, const tfcbf_real *a, tfcbf_real c,
                        const tfcbf_real *q, tfcbf_real p,
@@ -118,8 +119,8 @@ int tfcbf_qp_solve_row(int m, const tfcbf_real *a, tfcbf_real c,
  * The input checks every exact QP shares once its rows are checked: q, p and unom
  * (NULL means 0) finite (TFCBF_ERR_NONFINITE), then p > 0 and q_i > 0
  * (TFCBF_ERR_WEIGHT), then lb_i <= ub_i, lb_i < +inf, ub_i > -inf (TFCBF_ERR_BOUNDS).
- * Returns TFCBF_OK or the first failing status, in that order. Inline: it runs on
- * every step, and an out-of-line call would cost the M4 step its budget.
+ * Returns TFCBF_OK or the first failing status, in that order. Inline: it runs on every
+ * call of tfcbf_qp_solve and of the multi-row QP (a hard-row step's hot path).
  */
 static inline int tfcbf_qp_check_weights_box(int m, const tfcbf_real *q, tfcbf_real p,
                                              const tfcbf_real *lb, const tfcbf_real *ub,

@@ -53,7 +53,7 @@ int tfcbf_mask(int p, const tfcbf_real *deactivation, tfcbf_real t, tfcbf_real *
  * tfcbf_gen/controller.py does (bit parity).  The float build writes r^gamma =
  * exp(gamma log r): one logf and two expf cost about 200 instructions on a Cortex-M4F where
  * two newlib powf cost about 480, and the link needs no powf (1.9 KB of flash with its
- * rintf).  Error of each term (u = 2^-24; an ulp is at most 2u relative): log r is within
+ * rintf; benchmarks/bench_m4.py before and after, README "Firmware").  Error of each term (u = 2^-24; an ulp is at most 2u relative): log r is within
  * 2u relatively and the product gamma log r adds u, so the exponent is within
  * 3 u |gamma log r| absolutely, and exp adds one ulp: relative error
  * <= (3 |gamma log r| + 2) u, e.g. 1.6e-6 at r = 1e3, gamma = 1.25 (powf: 1 ulp).  The

@@ -59,11 +59,8 @@
 #define TFCBF_QPN_INFEASIBLE 2
 
 /* Relative tolerances (rounding level of the real type): a constraint is violated when
- * its slack is below -TFCBF_QPN_TOL times its magnitude; a row is dependent on W when its
- * projected norm theta = g_p D^-1 g_p - v.r is below TFCBF_QPN_DEP times the terms it is
- * computed from; at the end every active row must hold to TFCBF_QPN_CHECK, else the
- * active set was too ill-conditioned to trust (multipliers ~ 1/theta) and the hard rows
- * are treated as infeasible. */
+ * its slack is below -TFCBF_QPN_TOL times its magnitude; a row depends on W when the
+ * squared norm of its part outside W's span, |d_2|^2, is at most TFCBF_QPN_DEP |d|^2. */
 #ifdef TFCBF_REAL_FLOAT
 #define TFCBF_QPN_TOL TFCBF_R(1e-5)
 #define TFCBF_QPN_DEP TFCBF_R(1e-10)
