@@ -155,6 +155,16 @@ def test_item10_weights_outside_their_range_are_refused(line, where):
     assert info.value.location.path == where
 
 
+@pytest.mark.parametrize("line, where", [
+    ("r_des = 1e7", "barrier.r_des"),
+    ("r_des = [0.5, 1e7]", "barrier.r_des[1]"),  # a list entry is checked like a scalar
+])
+def test_item10_r_des_outside_its_range_is_refused_also_in_a_list(line, where):
+    with pytest.raises(SpecError, match="outside the accepted range") as info:
+        parse_spec(one(barrier=line))
+    assert info.value.location.path == where
+
+
 def test_item10_gamma0_fraction_minus_1e300_is_refused():
     with pytest.raises(SpecError, match="outside the accepted range"):
         parse_spec(one(barrier="gamma0_fraction = -1e300"))

@@ -316,14 +316,20 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
                 values[key] = ws
             else:
                 values[key] = positive(v, w)
+    _check_ranges(values, t, where)
+    values["given"] = frozenset(given)
+    return Tuning(**values)
+
+
+def _check_ranges(values: dict, t: dict, where: str) -> None:
+    """Every number the table ``t`` gives, a scalar or each entry of a list, within
+    validate.RANGES."""
     for key, v in values.items():
         if key in RANGES and key in t:
             w = f"{where}.{key}"
             for i, x in enumerate(v if isinstance(v, tuple) else (v,)):
-                if x is not None:
+                if isinstance(x, float):  # not "auto" (None) or a word ("mid")
                     in_range(x, key, f"{w}[{i}]" if isinstance(v, tuple) else w)
-    values["given"] = frozenset(given)
-    return Tuning(**values)
 
 
 def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
@@ -370,9 +376,7 @@ def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
                                     for i, x in enumerate(numbers(v, w)))
             else:
                 values[key] = positive(v, w, strict=False)
-    for key, v in values.items():
-        if key in RANGES and key in t and isinstance(v, float):
-            in_range(v, key, f"{where}.{key}")
+    _check_ranges(values, t, where)
     values["given"] = frozenset(given)
     return BarrierOptions(**values)
 
