@@ -202,10 +202,18 @@ def _cache_key(design: Design, qp: str) -> str:
     """Spec text + the design's values + the package's own source: any change recomputes."""
     import hashlib
     from pathlib import Path
-    h = hashlib.sha256(design.spec.source.encode() + qp.encode())
+    from dataclasses import fields
+
+    def values(obj) -> list:  # a dataclass's fields but the (unordered) set of given keys
+        return [(f.name, getattr(obj, f.name)) for f in fields(obj) if f.name != "given"]
+
+    spec = design.spec
+    h = hashlib.sha256(spec.source.encode() + qp.encode())
+    # a Spec changed in code (dataclasses.replace) has the same source text
+    h.update(repr((spec.dt, spec.horizon, spec.integrator, spec.coupling)).encode())
     for ab in design.agents:  # the design step's choices (barrier.build and api.build differ)
-        t = ab.agent.tuning
-        h.update(repr((t.alpha, t.beta, t.mu, t.eta, ab.agent.barrier.gamma,
+        a = ab.agent
+        h.update(repr((values(a.tuning), values(a.barrier), a.x0, a.u_min, a.u_max,
                        [(d.gamma_0, d.gamma_inf, d.decay) for d in ab.terms])).encode())
     for src in sorted(Path(__file__).parent.glob("*.py")):
         h.update(src.name.encode() + src.read_bytes())
@@ -384,7 +392,7 @@ def guarantee(ab: AgentBarrier, T: float, level: float, T_x0: float | None = Non
     before_T = []  # deadlines the fixed-time bound (from x0) does not reach in time
     T_x0 = T if T_x0 is None else T_x0
     for d in ab.terms:
-        if d.tstar < T_x0 or (T_x0 > 0 and d.tstar <= 0):
+        if d.tstar < T_x0:
             before_T.append(d.term.text)
         margins.append(d.gamma(d.tstar) - level)
     worst = min(margins)
