@@ -13,8 +13,41 @@ import numpy as np
 
 from . import interrupt
 
-_BASE = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-         "ipopt.max_iter": 500}
+BASE = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
+        "ipopt.max_iter": 500}
+
+
+def solvers(nlp: dict, name: str = "maximise"):
+    """``hessian -> `` the IPOPT solver of ``nlp`` ("exact" or "limited-memory"), each
+    built once, on first use."""
+    cache: dict[str, ca.Function] = {}
+
+    def get(hessian: str) -> ca.Function:
+        if hessian not in cache:
+            cache[hessian] = ca.nlpsol(name, "ipopt", nlp,
+                                       dict(BASE, **{"ipopt.hessian_approximation": hessian}))
+        return cache[hessian]
+    return get
+
+
+def solve(solver_for, args: dict) -> tuple[dict, bool]:
+    """The exact-Hessian solve, then the L-BFGS one if it fails: (IPOPT's result, success).
+    A Ctrl-C during a solve is raised after it (CasADi swallows it)."""
+    res = None
+    for hessian in ("exact", "limited-memory"):
+        solver = solver_for(hessian)
+        res = solver(**args)
+        interrupt.check()
+        if solver.stats()["success"]:
+            return res, True
+    return res, False
+
+
+def _maximum(res: dict, success: bool):
+    value = -float(res["f"])
+    if not success and not math.isfinite(value):
+        value = math.nan
+    return value, np.asarray(res["x"], dtype=float).ravel(), success
 
 
 def maximise(f: ca.SX, x: ca.SX, lbx, ubx, x0, g: ca.SX | None = None,
@@ -30,17 +63,7 @@ def maximise(f: ca.SX, x: ca.SX, lbx, ubx, x0, g: ca.SX | None = None,
         args.update(lbg=0, ubg=np.inf)
     if p is not None:
         args["p"] = pval
-    res = None
-    for hessian in ("exact", "limited-memory"):
-        solver = ca.nlpsol("maximise", "ipopt", nlp,
-                           dict(_BASE, **{"ipopt.hessian_approximation": hessian}))
-        res = solver(**args)
-        interrupt.check()  # CasADi swallows a Ctrl-C during the solve
-        if solver.stats()["success"]:
-            return -float(res["f"]), np.asarray(res["x"], dtype=float).ravel(), True
-    value = -float(res["f"])
-    return (value if math.isfinite(value) else math.nan,
-            np.asarray(res["x"], dtype=float).ravel(), False)
+    return _maximum(*solve(solvers(nlp), args))
 
 
 class Maximiser:
@@ -48,23 +71,7 @@ class Maximiser:
     (exact Hessian, then L-BFGS on failure) are built once, not per solve."""
 
     def __init__(self, f: ca.SX, x: ca.SX, p: ca.SX):
-        self._nlp = {"x": x, "f": -f, "p": p}
-        self._solvers: dict[str, ca.Function] = {}
-
-    def _solver(self, hessian: str) -> ca.Function:
-        if hessian not in self._solvers:
-            self._solvers[hessian] = ca.nlpsol(
-                "maximise", "ipopt", self._nlp,
-                dict(_BASE, **{"ipopt.hessian_approximation": hessian}))
-        return self._solvers[hessian]
+        self._solvers = solvers({"x": x, "f": -f, "p": p})
 
     def __call__(self, lbx, ubx, x0, pval):
-        res = None
-        for hessian in ("exact", "limited-memory"):
-            solver = self._solver(hessian)
-            res = solver(x0=x0, lbx=lbx, ubx=ubx, p=pval)
-            if solver.stats()["success"]:
-                return -float(res["f"]), np.asarray(res["x"], dtype=float).ravel(), True
-        value = -float(res["f"])
-        return (value if math.isfinite(value) else math.nan,
-                np.asarray(res["x"], dtype=float).ravel(), False)
+        return _maximum(*solve(self._solvers, {"x0": x0, "lbx": lbx, "ubx": ubx, "p": pval}))

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from . import optim
 from .barrier import PreparedAgent, domain_box, stacked_symbols
 from .expr import CasadiBackend, evaluate
 from .spec import Spec
@@ -38,8 +39,6 @@ from .spec import Spec
 # by at most that, and a conflict is claimed only when z* < -TOLERANCE.
 SMOOTHING = 1e-4
 TOLERANCE = 0.01
-_IPOPT = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-          "ipopt.max_iter": 500}
 
 
 @dataclass(frozen=True)
@@ -93,14 +92,9 @@ def epigraph(h: ca.SX, xs: ca.SX, lo, hi, z_max: float) -> tuple[float, np.ndarr
     finite = np.isfinite(lo) & np.isfinite(hi)
     x0 = np.zeros(len(lo))
     x0[finite] = 0.5 * (lo[finite] + hi[finite])
-    res = None
-    for hessian in ("exact", "limited-memory"):
-        solver = ca.nlpsol("team", "ipopt", {"x": ca.vertcat(xs, z), "f": -z, "g": h - z},
-                           dict(_IPOPT, **{"ipopt.hessian_approximation": hessian}))
-        res = solver(x0=np.append(x0, min(0.0, z_max)), lbx=np.append(lo, -1e6),
-                     ubx=np.append(hi, z_max), lbg=0.0, ubg=np.inf)
-        if solver.stats()["success"]:
-            break
+    res, _ = optim.solve(optim.solvers({"x": ca.vertcat(xs, z), "f": -z, "g": h - z}, "team"),
+                         {"x0": np.append(x0, min(0.0, z_max)), "lbx": np.append(lo, -1e6),
+                          "ubx": np.append(hi, z_max), "lbg": 0.0, "ubg": np.inf})
     x = np.asarray(res["x"], dtype=float).ravel()[:-1]
     z_at = float(np.min(np.asarray(ca.Function("h", [xs], [h])(x), dtype=float)))
     return z_at, x, -np.asarray(res["lam_g"], dtype=float).ravel()
