@@ -401,7 +401,7 @@ def _common_tstar(a: float, b: float, *choices) -> float:
     return eventually_time(a, b, rules[0] if rules else "mid")
 
 
-def _shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
+def shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
     """Eventually terms that two agents share get one common t* (docs/method.md §7.2).
 
     Two terms are "the same" when their predicate functions agree on random states of the
@@ -439,9 +439,5 @@ def build(spec: Spec) -> Design:
     """Steps A-C for every agent of ``spec`` by the fixed rules above, without the design
     step.  ``tfcbf_gen.build`` (:func:`tfcbf_gen.api.build`) runs the design step
     (:mod:`tfcbf_gen.design`) instead; for a spec that gives every value the two agree."""
-    shared = _shared_eventually(spec)
+    shared = shared_eventually(spec)
     return Design(spec, tuple(build_agent(spec, a, shared.get(a.name)) for a in spec.agents))
-
-
-def shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
-    return _shared_eventually(spec)

@@ -95,10 +95,6 @@ class AgentDesign:
     shortfalls: tuple[str, ...]  # what this design misses: input box (an estimate), interior
     tops: tuple  # (t, H_max, dH/dt) of analysis.barrier_tops, reused by bounds
 
-    @property
-    def free(self) -> bool:
-        return any(c.source == "designed" for c in self.choices)
-
 
 @dataclass(frozen=True)
 class DesignReport:

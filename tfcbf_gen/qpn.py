@@ -33,12 +33,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .qpn_factor import DEP, TOL, _Factor, _Problem  # noqa: F401 (TOL: re-export)
+from .qpn_factor import DEP, _Factor, _Problem
 from .qp import (STATUS_ERR_ARG, STATUS_ERR_NONFINITE, STATUS_ERR_NUMERIC, STATUS_MESSAGES,
                  STATUS_OK, QPError, check_weights_box, floats, solve_tiny)
 
 STATUS_INFEASIBLE = 2  # TFCBF_QPN_INFEASIBLE
-INFEASIBLE_MESSAGE = "ok, hard rows infeasible within the input box: least-violation input"
 _INF = math.inf
 _INFEASIBLE, _NUMERIC = 1, 2
 

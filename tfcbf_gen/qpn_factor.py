@@ -50,23 +50,6 @@ class _Problem:
             a = abs(v[i])
         return s, a
 
-    def gram(self, j, k):
-        G, n, d, ng = self.G, self.n, self.d, self.ng
-        if j < ng and k < ng:
-            s = 0.0
-            for l in range(n):
-                s = s + G[j * n + l] * G[k * n + l] / d[l]
-            return s
-        if j < ng:
-            ik, sk = self.var(k)
-            return sk * G[j * n + ik] / d[ik]
-        if k < ng:
-            ij, sj = self.var(j)
-            return sj * G[k * n + ij] / d[ij]
-        ij, sj = self.var(j)
-        ik, sk = self.var(k)
-        return sj * sk / d[ij] if ij == ik else 0.0
-
     def axpy(self, j, w, acc):
         if j < self.ng:
             G, n = self.G, self.n

@@ -24,13 +24,11 @@ class SafetyStep:
         if qp != "tiny":
             raise TfcbfError("the OSQP back end has no safety rows; [safety] specs use the "
                              "exact QP (drop --qp osqp)")
-        self.last_h: list[float] = []
 
     def solve(self, ctrl, xbar, t, a, c, f, g):
         """(u, eps, status) for the task row (a, c) plus the hard rows at (xbar, t); ``f``,
         ``g`` are the agent's dynamics at x_k, as the task row used them."""
-        A, cs, h = self.evaluate(xbar, t, f, g)
-        self.last_h = h
+        A, cs, _ = self.evaluate(xbar, t, f, g)
         m = self.m
         sol = ctrl.qp.solve(a, c, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub)
         u = sol.u.tolist()

@@ -19,7 +19,7 @@ from .errors import SpecError
 from .fsio import ReadError, read_bytes
 from .models import Model
 from .spec_models import check_full_row_rank, read_model
-from .spec_safety import Obstacle, Safety, read_safety  # noqa: F401 (Obstacle: re-export)
+from .spec_safety import Safety, read_safety
 from .spec_tasks import check_tstar, operator_psis, read_task
 from .syntax import Task
 from .validate import (C_KEYWORDS, RANGES, bounded, check_keys, choice, identifier, in_range,
