@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT))
 from tfcbf_gen import analysis, api, sim  # noqa: E402
 from tfcbf_gen.barrier import build  # noqa: E402
 from tfcbf_gen.chatter import team_chatter  # noqa: E402
-from tfcbf_gen.controller import Controller, TaskRow  # noqa: E402
+from tfcbf_gen.controller import Controller  # noqa: E402
 from tfcbf_gen.fastfn import Evaluator  # noqa: E402
 from tfcbf_gen.robustness import robustness  # noqa: E402
 from tfcbf_gen.spec import load_spec  # noqa: E402
@@ -54,8 +54,8 @@ REG = 10.0
 class Directional(Controller):
     """The cap with the curvature along v = g d only."""
 
-    def __init__(self, barrier, delta, qp="tiny", dt=None):
-        super().__init__(barrier, delta, qp, dt)
+    def __init__(self, barrier, delta, qp="tiny", dt=None, **kw):
+        super().__init__(barrier, delta, qp, dt, **kw)
         ab = barrier
         xs = ca.SX.sym("x", ab.nbar)
         t, mask = ca.SX.sym("t"), ca.SX.sym("mask", ab.p)
@@ -74,14 +74,14 @@ class Directional(Controller):
         c = row.c_continuous
         if kappa > 0.0:
             c = min(c, 0.5 * w * w / (self.dt * kappa))
-        return TaskRow(row.a, c, row.H, row.dH_dxbar, row.c_continuous)
+        return dataclasses.replace(row, c=c)
 
 
 class Previous(Controller):
     """The paper's row; the QP pulled toward the previous input."""
 
-    def __init__(self, barrier, delta, qp="tiny", dt=None):
-        super().__init__(barrier, delta, qp, dt)
+    def __init__(self, barrier, delta, qp="tiny", dt=None, **kw):
+        super().__init__(barrier, delta, qp, dt, **kw)
         self.sampled = False  # the continuous row
         self.prev = [0.0] * self.m
 
