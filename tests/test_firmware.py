@@ -285,8 +285,7 @@ def test_a_non_finite_state_raises_no_floating_point_exception(cc_name, real, tm
     src.write_text(FENV_C)
     exe = tmp_path / "fenv"
     defs = ["-DTFCBF_REAL_FLOAT"] if real == "float" else []
-    files = [PAPER / f for f in ("paper_example.c", "paper_example_fns.c", "tfcbf_step.c",
-                                 "tfcbf_qp.c", "tfcbf_status.c")]
+    files = cbuild.generated_sources(PAPER, "paper_example")["controller"]
     cbuild.run([cc, "-O2", "-std=c99", "-ffp-contract=off", *defs, f"-I{PAPER}", src, *files,
                 "-o", exe, "-lm"], quiet=False)
     proc = subprocess.run([str(exe)], capture_output=True, text=True)
@@ -327,8 +326,7 @@ int main(void)
 """)
     cc = cbuild.require_compiler("gcc")
     exe = tmp_path / "untouched"
-    files = [PAPER / f for f in ("paper_example.c", "paper_example_fns.c", "tfcbf_step.c",
-                                 "tfcbf_qp.c", "tfcbf_status.c")]
+    files = cbuild.generated_sources(PAPER, "paper_example")["controller"]
     cbuild.run([cc, "-O2", "-std=c99", f"-I{PAPER}", src, *files, "-o", exe, "-lm"], quiet=False)
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["-8", "-2", "-2", "-1", "7", "7", "7", "7", "7"], out
@@ -635,9 +633,9 @@ def test_the_example_runs_on_host_and_m4_from_its_makefile(tmp_path):
 
 # Task robustness (a distance, m) and min H of the float32 C loop vs the double one: the
 # loops separate by float rounding (~6e-8 relative per operation; the inputs differ by up to
-# 7.7e-3 rad/s along the run), observed 4.7e-8..2.6e-7 for the robustness and 1.1e-7..1.3e-6
-# for min H; 1e-4 leaves two orders of margin and stays far below the task margins (the
-# robustness is 0.77..2.3 m).
+# 6.6e-3 rad/s along the run), observed 2.3e-9..2.6e-8 for the robustness and 1.1e-7..8.1e-7
+# for min H (`python3 benchmarks/bench_m4.py --accuracy`); 1e-4 leaves two orders of margin
+# and stays far below the task margins (the robustness is 0.77..2.3 m).
 TOL_ROBUSTNESS_F32, TOL_MIN_H_F32 = 1e-4, 1e-4
 
 

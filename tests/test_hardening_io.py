@@ -142,7 +142,7 @@ def test_item1_concurrent_writers_never_mix(tmp_path):
             seen.add(np.unique(read_csv(path).data[:, 1]).tolist().__repr__())
     for p in procs:
         p.join()
-    assert seen <= {"[1.0]", "[2.0]"} and _leftovers(tmp_path) == []
+    assert seen and seen <= {"[1.0]", "[2.0]"} and _leftovers(tmp_path) == []
 
 
 def test_item1_full_disk_is_a_clean_error_and_keeps_the_old_file(full_disk):

@@ -10,6 +10,7 @@ import json
 import math
 import re
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -114,6 +115,11 @@ def test_item6_qp_overflow_is_a_distinct_status(cqp, a, c, q, p):
     assert cqp.message(status) == qp.STATUS_MESSAGES[status]
 
 
+def _bits(values) -> list[bytes]:
+    """The IEEE encodings of every number in ``values`` (scalars or vectors)."""
+    return [struct.pack("<d", x) for v in values for x in np.ravel(v).tolist()]
+
+
 _mag = st.builds(lambda s, e: s * 10.0 ** e, st.sampled_from([-1.0, 1.0, 1.7]),
                  st.integers(-320, 307))
 
@@ -133,7 +139,7 @@ def test_item6_ok_always_meets_the_constraint_and_c_agrees(cqp, data):
     ps = _py(a, c, q, p, lb, ub)
     assert cs[0] == ps[0]
     if cs[0] == qp.STATUS_OK:
-        assert cs[1:] == tuple(ps[1:]) or list(cs[1:]) == list(ps[1:])
+        assert _bits(cs[1:]) == _bits(ps[1:])  # bit for bit: -0.0 is not 0.0
         u, eps = cs[1], cs[2]
         g = sum(Fraction(ai) * Fraction(ui) for ai, ui in zip(a, u)) + Fraction(eps) - Fraction(c)
         scale = abs(Fraction(c)) + Fraction(eps) + sum(abs(Fraction(ai) * Fraction(ui))

@@ -179,11 +179,6 @@ def continuous(text: str) -> str:
     """The spec with the paper's continuous-time constraint (CLF) selected where the spec
     format offers a choice of the QP row ([defaults] constraint = "continuous"): the
     condition checked here is that constraint's."""
-    from dataclasses import fields
-
-    from tfcbf_gen.spec import Tuning
-    if "constraint" not in {f.name for f in fields(Tuning)}:
-        return text  # only the continuous row exists
     return text.replace("[defaults]\n", '[defaults]\nconstraint = "continuous"\n', 1)
 
 
