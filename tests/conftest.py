@@ -22,8 +22,11 @@ def repo_root() -> Path:
 def _isolated_cache():
     """The whole run uses its private TFCBF_CACHE (delta estimates, harness builds), also in
     module- and session-scoped fixtures (set up before any function-scoped fixture) and in
-    the CLI subprocesses the tests start: no test reads or writes ~/.cache/tfcbf_gen."""
+    the CLI subprocesses the tests start: no test reads or writes ~/.cache/tfcbf_gen.  A
+    TFCBF_DEBUG of the caller's shell is dropped (it turns clean errors into tracebacks,
+    which the error-path tests assert are absent)."""
     import cbuild
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
+        mp.delenv("TFCBF_DEBUG", raising=False)
         yield

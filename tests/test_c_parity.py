@@ -41,12 +41,6 @@ ERRORS = ("max_abs_state_error", "max_abs_input_error", "max_abs_H_error",
 SMALL_SPEC = cbuild.small_team_spec("parity_team")
 
 
-@pytest.fixture(autouse=True)
-def _test_cache(monkeypatch):
-    monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
-    monkeypatch.delenv("TFCBF_DEBUG", raising=False)
-
-
 def test_small_team_python_and_c_closed_loops_agree(tmp_path):
     """Always runs: same CSV columns, same samples, and every time, state, input, slack and
     H equal bit for bit (== on doubles; infinities of the inactive steps included)."""

@@ -154,13 +154,6 @@ def objects(tmp_path_factory):
     return build
 
 
-@pytest.fixture(autouse=True)
-def _test_cache(monkeypatch):
-    """In-process CLI/API calls use the run's private TFCBF_CACHE, like the subprocesses."""
-    monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
-    monkeypatch.delenv("TFCBF_DEBUG", raising=False)
-
-
 def _expected_files(name: str) -> set[str]:
     return {f"{name}.h", f"{name}.c", f"{name}_fns.c", f"{name}_fns.h", f"{name}_plant.c",
             f"{name}_plant.h", f"{name}_team.c", f"{name}_team.h", *codegen.RUNTIME_FILES,

@@ -37,11 +37,6 @@ def run(*args, cwd=None, timeout=300):
                           cwd=cwd, env=cbuild.tfcbf_env(), timeout=timeout)
 
 
-@pytest.fixture(autouse=True)
-def _test_cache(monkeypatch):
-    monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
-
-
 @pytest.fixture()
 def spec(tmp_path):
     p = tmp_path / "hard_team.toml"

@@ -58,11 +58,6 @@ def one(name="one", defaults="", barrier="", task=TASK) -> str:
     return ONE.format(name=name, defaults=defaults, barrier=barrier, task=task)
 
 
-@pytest.fixture(autouse=True)
-def _test_cache(monkeypatch):
-    monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
-
-
 def run(*args, cwd=None, **kw):
     return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True,
                           cwd=cwd, env=cbuild.tfcbf_env(), **kw)
