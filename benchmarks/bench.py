@@ -34,9 +34,12 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from tfcbf_gen import api, c_harness, codegen, sim  # noqa: E402
-from tfcbf_gen.controller import Controller  # noqa: E402
-from tfcbf_gen.qp import OsqpQP, QPError, solve_tiny  # noqa: E402
+from tfcbf_gen import api
+from tfcbf_gen.harness import run as c_harness
+from tfcbf_gen.codegen import generate as codegen
+from tfcbf_gen.control import sim  # noqa: E402
+from tfcbf_gen.control.controller import Controller  # noqa: E402
+from tfcbf_gen.control.qp import OsqpQP, QPError, solve_tiny  # noqa: E402
 
 HERE = ROOT / "benchmarks"
 CSRC = HERE / "c"
@@ -404,8 +407,8 @@ def design_costs(runs: int, team: int = 100) -> dict[str, float]:
     fixed rules alone (barrier.build, the baseline, same run), for the paper example as
     written (every value given), the paper example with default tuning, and 100 agents x 10
     conjuncts with default tuning (``team`` agents; the quick profile uses 10)."""
-    from tfcbf_gen import barrier
-    from tfcbf_gen.spec import load_spec, parse_spec
+    from tfcbf_gen.synthesis import barrier
+    from tfcbf_gen.spec.load import load_spec, parse_spec
     specs = {"paper": load_spec(SPEC),
              "paper_default": load_spec(ROOT / "tests" / "specs" / "design_paper_default.toml"),
              "team": parse_spec(team_spec(team))}
@@ -551,7 +554,7 @@ def main(argv=None) -> int:
     metrics["c_agent_step_ns"] = metrics["c_run_s"] / agent_steps * 1e9
     metrics["c_steps_in_run_ms"] = agent_steps * metrics["c_step_ns"] * 1e-6
     info["c_run_all_s"] = secs
-    from tfcbf_gen.trajio import read_csv
+    from tfcbf_gen.io.trajio import read_csv
     table = read_csv(csv)
     accuracy["c_run_vs_python_max_dx"] = max(
         float(np.max(np.abs(traj.x[n] - table.block(n, "x")))) for n in names)

@@ -45,10 +45,10 @@ import cbuild  # noqa: E402
 import m4run  # noqa: E402
 import numpy as np  # noqa: E402
 from tfcbf_gen import api  # noqa: E402
-from tfcbf_gen.c_harness import harness_dir  # noqa: E402
-from tfcbf_gen.robustness import robustness  # noqa: E402
-from tfcbf_gen.trajio import read_csv  # noqa: E402
-from tfcbf_gen.firmware import M4_FLAGS, M4_LINK  # noqa: E402
+from tfcbf_gen.harness.run import harness_dir  # noqa: E402
+from tfcbf_gen.report.robustness import robustness  # noqa: E402
+from tfcbf_gen.io.trajio import read_csv  # noqa: E402
+from tfcbf_gen.codegen.firmware import M4_FLAGS, M4_LINK  # noqa: E402
 
 FOLDER = ROOT / "generated" / "paper_example"
 NAME = "paper_example"

@@ -31,12 +31,13 @@ for p in (ROOT, ROOT / "tests", ROOT / "benchmarks"):
 from bench import (BUILD, CSRC, callgrind_ir, parse_lines, record, run, sample_indices,  # noqa
                    write_inputs)
 import qpn_family  # noqa: E402
-from tfcbf_gen import api, codegen  # noqa: E402
-from tfcbf_gen import safety_step  # noqa: E402
+from tfcbf_gen import api
+from tfcbf_gen.codegen import generate as codegen  # noqa: E402
+from tfcbf_gen.control import safety_step  # noqa: E402
 
 SPECS = [ROOT / "tests" / "specs" / "safety_swap.toml",
          ROOT / "tests" / "specs" / "safety_swap_omni.toml"]
-RUNTIME = ROOT / "tfcbf_gen" / "runtime"
+RUNTIME = ROOT / "tfcbf_gen" / "codegen" / "runtime"
 CFLAGS = ["-O2", "-std=c99", "-ffp-contract=off"]
 
 
@@ -64,7 +65,7 @@ def recorded_instances(spec_path: Path) -> dict:
 
 def synthetic(m: int, r: int, n: int, seed: int) -> dict:
     """Random instances with m inputs and r hard rows that are feasible (status 0)."""
-    from tfcbf_gen.qpn import solve_rows
+    from tfcbf_gen.control.qpn import solve_rows
     rng = np.random.default_rng(seed)
     d = qpn_family.family(rng, 4 * n, m, r)
     d["unom"][:] = 0.0
@@ -240,7 +241,7 @@ def step_variant(text: str, table: str | None, keep: bool) -> str:
 
 def step_cost(out: Path, batches: int) -> list[dict]:
     """Median ns per generated step call along the closed loop, per variant."""
-    from tfcbf_gen.spec import parse_spec
+    from tfcbf_gen.spec.load import parse_spec
     text = SPECS[0].read_text()
     rows = []
     for label, r, table in STEP_VARIANTS:

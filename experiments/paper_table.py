@@ -19,10 +19,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tfcbf_gen import analysis, api  # noqa: E402
-from tfcbf_gen.robustness import robustness  # noqa: E402
-from tfcbf_gen.spec import load_spec  # noqa: E402
-from tfcbf_gen.sim import simulate  # noqa: E402
+from tfcbf_gen.design import analysis
+from tfcbf_gen import api  # noqa: E402
+from tfcbf_gen.report.robustness import robustness  # noqa: E402
+from tfcbf_gen.spec.load import load_spec  # noqa: E402
+from tfcbf_gen.control.sim import simulate  # noqa: E402
 
 
 def table(spec_path: Path) -> str:

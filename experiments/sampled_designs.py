@@ -36,13 +36,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tfcbf_gen import analysis, api, sim  # noqa: E402
-from tfcbf_gen.barrier import build  # noqa: E402
-from tfcbf_gen.chatter import team_chatter  # noqa: E402
-from tfcbf_gen.controller import Controller  # noqa: E402
-from tfcbf_gen.fastfn import Evaluator  # noqa: E402
-from tfcbf_gen.robustness import robustness  # noqa: E402
-from tfcbf_gen.spec import load_spec  # noqa: E402
+from tfcbf_gen.design import analysis
+from tfcbf_gen import api
+from tfcbf_gen.control import sim  # noqa: E402
+from tfcbf_gen.synthesis.barrier import build  # noqa: E402
+from tfcbf_gen.control.chatter import team_chatter  # noqa: E402
+from tfcbf_gen.control.controller import Controller  # noqa: E402
+from tfcbf_gen.synthesis.fastfn import Evaluator  # noqa: E402
+from tfcbf_gen.report.robustness import robustness  # noqa: E402
+from tfcbf_gen.spec.load import load_spec  # noqa: E402
 
 SPECS = [ROOT / "specs" / "paper_example.toml", ROOT / "specs" / "paper_example_04.toml",
          ROOT / "tests" / "specs" / "parked.toml", ROOT / "tests" / "specs" / "formation.toml",

@@ -18,10 +18,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tfcbf_gen import analysis  # noqa: E402
-from tfcbf_gen.barrier import build  # noqa: E402
-from tfcbf_gen.sim import simulate  # noqa: E402
-from tfcbf_gen.spec import load_spec  # noqa: E402
+from tfcbf_gen.design import analysis  # noqa: E402
+from tfcbf_gen.synthesis.barrier import build  # noqa: E402
+from tfcbf_gen.control.sim import simulate  # noqa: E402
+from tfcbf_gen.spec.load import load_spec  # noqa: E402
 
 print("| spec | dt | max input jump after 20 s (r1 / r2 / r3) | min H after 5 s | "
       "OSQP vs exact, max dx |")

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-PY, C = "tfcbf_gen/", "tfcbf_gen/runtime/"
+PY, C = "tfcbf_gen/", "tfcbf_gen/codegen/runtime/"
 # The only test that compares bytes with the checked-in generated/ folders.
 DESELECT = "not test_checked_in_folders_are_up_to_date"
 

@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from tfcbf_gen.fixedtime import exact_bounds  # noqa: E402
+from tfcbf_gen.design.fixedtime import exact_bounds  # noqa: E402
 
 DIGITS = 40
 

@@ -12,10 +12,10 @@ import shutil
 import subprocess
 from pathlib import Path
 
-from tfcbf_gen import buildflags
+from tfcbf_gen.codegen import buildflags
 
 ROOT = Path(__file__).resolve().parents[1]
-RUNTIME_DIR = ROOT / "tfcbf_gen" / "runtime"
+RUNTIME_DIR = ROOT / "tfcbf_gen" / "codegen" / "runtime"
 
 # The flags every runtime/generated C file must compile cleanly with.
 WARNING_FLAGS = [

@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 import cbuild
-from tfcbf_gen import codegen
-from tfcbf_gen.barrier import Design, xbar_map
-from tfcbf_gen.firmware import M4_FLAGS, M4_LINK, QEMU_M4
+from tfcbf_gen.codegen import generate as codegen
+from tfcbf_gen.synthesis.barrier import Design, xbar_map
+from tfcbf_gen.codegen.firmware import M4_FLAGS, M4_LINK, QEMU_M4
 
 HERE = Path(__file__).resolve().parent
 POINTS_C = HERE / "c" / "m4_points.c"

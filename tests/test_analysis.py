@@ -19,15 +19,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from tfcbf_gen import analysis
-from tfcbf_gen.analysis import (
-    delta_analytic, delta_sampled, delta_trajectory, fixed_time_bounds, nonempty, resolve_deltas,
-    rho_condition, round_up,
-)
-from tfcbf_gen.barrier import build
-from tfcbf_gen.chatter import team_chatter
-from tfcbf_gen.sim import simulate
-from tfcbf_gen.spec import load_spec, parse_spec
+from tfcbf_gen.design import analysis
+from tfcbf_gen.design.analysis import (delta_analytic, delta_sampled, delta_trajectory,
+                                       fixed_time_bounds, nonempty, resolve_deltas,
+                                       rho_condition, round_up)
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.control.chatter import team_chatter
+from tfcbf_gen.control.sim import simulate
+from tfcbf_gen.spec.load import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "specs" / "paper_example.toml"

@@ -12,9 +12,9 @@ import cbuild
 
 import tfcbf_gen
 from tfcbf_gen import api
-from tfcbf_gen.analysis import DeltaEstimate
+from tfcbf_gen.design.analysis import DeltaEstimate
 from tfcbf_gen.errors import TfcbfError
-from tfcbf_gen.spec import parse_spec
+from tfcbf_gen.spec.load import parse_spec
 
 SPEC = cbuild.one_agent_spec("facade")
 

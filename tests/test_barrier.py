@@ -21,8 +21,8 @@ import pytest
 from scipy.special import logsumexp
 
 from tfcbf_gen import api
-from tfcbf_gen.barrier import build
-from tfcbf_gen.spec import load_spec, parse_spec
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.spec.load import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "specs" / "paper_example.toml"

@@ -23,10 +23,14 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import api, barrier, c_harness, columns, reports
-from tfcbf_gen.sim import simulate
-from tfcbf_gen.spec import load_spec, parse_spec
-from tfcbf_gen.trajio import read_csv
+from tfcbf_gen import api
+from tfcbf_gen.synthesis import barrier
+from tfcbf_gen.harness import run as c_harness
+from tfcbf_gen.io import columns
+from tfcbf_gen.report import texts as reports
+from tfcbf_gen.control.sim import simulate
+from tfcbf_gen.spec.load import load_spec, parse_spec
+from tfcbf_gen.io.trajio import read_csv
 
 ROOT = cbuild.ROOT
 PAPER = ROOT / "specs" / "paper_example.toml"

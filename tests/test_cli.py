@@ -99,7 +99,7 @@ def test_check_paper_spec_agents(paper_check, agent, task, switching):
 
 
 def test_check_second_paper_spec(monkeypatch, capsys):
-    from tfcbf_gen import cli
+    from tfcbf_gen.cli import main as cli
     monkeypatch.chdir(ROOT)
     assert cli.main(["check", "specs/paper_example_04.toml"]) == 0
     out = capsys.readouterr()
@@ -273,7 +273,7 @@ def test_broken_spec_subprocess(broken_runs, key):
 
 @pytest.mark.parametrize("key", sorted(BROKEN))
 def test_broken_spec_in_process(tmp_path, monkeypatch, capsys, key):
-    from tfcbf_gen import cli
+    from tfcbf_gen.cli import main as cli
     _write_broken(tmp_path, key)
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv("TFCBF_DEBUG", raising=False)
@@ -314,7 +314,7 @@ def test_console_script(runs):
 
 
 def test_check_without_a_spec(capsys):
-    from tfcbf_gen import cli
+    from tfcbf_gen.cli import main as cli
     with pytest.raises(SystemExit) as exc:
         cli.main(["check"])
     assert exc.value.code == 2

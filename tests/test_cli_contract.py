@@ -16,7 +16,7 @@ import pytest
 import cbuild
 
 import tfcbf_gen
-from tfcbf_gen import cli
+from tfcbf_gen.cli import main as cli
 
 ROOT = Path(__file__).resolve().parents[1]
 CLI = [sys.executable, "-m", "tfcbf_gen"]
@@ -93,7 +93,7 @@ def test_a_full_disk_is_an_environment_problem_named_after_the_output(spec, tmp_
                                                                        monkeypatch, capsys):
     import errno
 
-    from tfcbf_gen import fsio
+    from tfcbf_gen.io import fsio
 
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device")

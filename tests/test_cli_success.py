@@ -20,11 +20,11 @@ import pytest
 
 import cbuild
 from tfcbf_gen import api
-from tfcbf_gen.analysis import fixed_time_bounds
-from tfcbf_gen.robustness import robustness
-from tfcbf_gen.sim import simulate
-from tfcbf_gen.spec import load_spec
-from tfcbf_gen.trajio import read_csv
+from tfcbf_gen.design.analysis import fixed_time_bounds
+from tfcbf_gen.report.robustness import robustness
+from tfcbf_gen.control.sim import simulate
+from tfcbf_gen.spec.load import load_spec
+from tfcbf_gen.io.trajio import read_csv
 
 ROOT = cbuild.ROOT
 NAME = "cli_team"

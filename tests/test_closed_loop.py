@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfcbf_gen import fixedtime
-from tfcbf_gen.analysis import fixed_time_bounds, resolve_deltas
-from tfcbf_gen.barrier import build
-from tfcbf_gen.controller import Controller
-from tfcbf_gen.fastfn import Evaluator
-from tfcbf_gen.sim import euler, plant_function, rk4, simulate
-from tfcbf_gen.spec import load_spec, parse_spec
+from tfcbf_gen.design import fixedtime
+from tfcbf_gen.design.analysis import fixed_time_bounds, resolve_deltas
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.control.controller import Controller
+from tfcbf_gen.synthesis.fastfn import Evaluator
+from tfcbf_gen.control.sim import euler, plant_function, rk4, simulate
+from tfcbf_gen.spec.load import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "specs" / "paper_example.toml"

@@ -36,12 +36,16 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import analysis, api, cli, codegen, folders
-from tfcbf_gen.barrier import Design
-from tfcbf_gen.controller import Controller
-from tfcbf_gen.models import dynamics_function
-from tfcbf_gen.sim import plant_function
-from tfcbf_gen.spec import load_spec
+from tfcbf_gen.design import analysis
+from tfcbf_gen import api
+from tfcbf_gen.cli import main as cli
+from tfcbf_gen.codegen import generate as codegen
+from tfcbf_gen.io import folders
+from tfcbf_gen.synthesis.barrier import Design
+from tfcbf_gen.control.controller import Controller
+from tfcbf_gen.models.dynamics import dynamics_function
+from tfcbf_gen.control.sim import plant_function
+from tfcbf_gen.spec.load import load_spec
 
 ROOT = cbuild.ROOT
 SPECS = ROOT / "specs"

@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfcbf_gen.barrier import build
+from tfcbf_gen.synthesis.barrier import build
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.robustness import _Samples, predicate_robustness
-from tfcbf_gen.spec import load_spec, parse_spec
-from tfcbf_gen.syntax import Always, Eventually, Until
+from tfcbf_gen.report.robustness import _Samples, predicate_robustness
+from tfcbf_gen.spec.load import load_spec, parse_spec
+from tfcbf_gen.lang.syntax import Always, Eventually, Until
 
 ROOT = Path(__file__).resolve().parent.parent
 PAIRS = 300

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.expr import Curvature, Scope, analyse
-from tfcbf_gen.parser import parse_expr
-from tfcbf_gen.spec import parse_spec
+from tfcbf_gen.lang.expr import Curvature, Scope, analyse
+from tfcbf_gen.lang.parser import parse_expr
+from tfcbf_gen.spec.load import parse_spec
 
 CONST, AFFINE, CONVEX, CONCAVE, UNKNOWN = (Curvature.CONST, Curvature.AFFINE, Curvature.CONVEX,
                                            Curvature.CONCAVE, Curvature.UNKNOWN)

@@ -15,10 +15,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfcbf_gen import api, cli, fixedtime
+from tfcbf_gen import api
+from tfcbf_gen.cli import main as cli
+from tfcbf_gen.design import fixedtime
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.reports import bounds_data, check_report
-from tfcbf_gen.spec import load_spec, parse_spec
+from tfcbf_gen.report.texts import bounds_data, check_report
+from tfcbf_gen.spec.load import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "tests" / "specs"
@@ -78,7 +80,7 @@ def test_every_agent_left_out_has_its_reason_in_json_and_text(results):
 
 
 def api_bounds_text(spec) -> str:
-    from tfcbf_gen.reports import bounds_report
+    from tfcbf_gen.report.texts import bounds_report
     return bounds_report(spec)
 
 
@@ -185,7 +187,7 @@ def test_values_the_spec_gives_are_kept():
 
 def test_explicit_spec_builds_by_the_fixed_rules():
     """paper_example.toml gives every value: the design step changes nothing."""
-    from tfcbf_gen import barrier
+    from tfcbf_gen.synthesis import barrier
     spec = load_spec(ROOT / "specs" / "paper_example.toml")
     fixed, designed = barrier.build(spec), api.build(spec)
     for a, b in zip(fixed.agents, designed.agents):
@@ -240,7 +242,7 @@ def test_nonempty_certifies_a_sequence_at_the_end_of_each_mode():
     """Two eventually-terms active together (deactivated at the ends of their intervals)
     whose discs are far apart: no state meets both at gamma_inf, but H_max > 0 at the end
     of every mode (the paper's Assumption 1), so the check passes."""
-    from tfcbf_gen import analysis
+    from tfcbf_gen.design import analysis
     d = api.build(load_spec(SPECS / "design_formation.toml"))
     ab = d.agent("lead")
     c = analysis.nonempty(d, ab)

@@ -14,7 +14,8 @@ import subprocess
 import tomllib
 from pathlib import Path
 
-from tfcbf_gen import models, spec
+from tfcbf_gen.models import dynamics as models
+from tfcbf_gen.spec import load as spec
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"

@@ -29,15 +29,16 @@ import pytest
 
 import cbuild
 import m4run
-from tfcbf_gen import api, codegen
-from tfcbf_gen.c_harness import harness_dir
-from tfcbf_gen.cfloat import FloatCleanError, float_clean, remaining_double
-from tfcbf_gen.firmware import M4_FLAGS, M4_LINK
-from tfcbf_gen.models import dynamics_function
-from tfcbf_gen.robustness import robustness
-from tfcbf_gen.sim import plant_function
-from tfcbf_gen.spec import load_spec
-from tfcbf_gen.trajio import read_csv
+from tfcbf_gen import api
+from tfcbf_gen.codegen import generate as codegen
+from tfcbf_gen.harness.run import harness_dir
+from tfcbf_gen.codegen.cfloat import FloatCleanError, float_clean, remaining_double
+from tfcbf_gen.codegen.firmware import M4_FLAGS, M4_LINK
+from tfcbf_gen.models.dynamics import dynamics_function
+from tfcbf_gen.report.robustness import robustness
+from tfcbf_gen.control.sim import plant_function
+from tfcbf_gen.spec.load import load_spec
+from tfcbf_gen.io.trajio import read_csv
 
 ROOT = cbuild.ROOT
 SPECS = sorted((ROOT / "specs").glob("*.toml"))
@@ -686,8 +687,8 @@ def test_every_source_the_build_files_list_is_in_the_folder(tmp_path):
 def test_the_example_states_are_those_of_the_python_closed_loop():
     """example/main.c's states are the Python closed loop's at t = 0, 0.5, 1, 1.5 s (plus one
     inactive call after the last deactivation, on the last state)."""
-    from tfcbf_gen.barrier import xbar_map
-    from tfcbf_gen.firmware import record_samples
+    from tfcbf_gen.synthesis.barrier import xbar_map
+    from tfcbf_gen.codegen.firmware import record_samples
     design = api.build(ROOT / "specs" / "paper_example.toml")
     man = json.loads((PAPER / "manifest.json").read_text())
     delta = {a["name"]: a["delta"] for a in man["agents"]}

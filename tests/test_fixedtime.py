@@ -12,21 +12,11 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tfcbf_gen.fixedtime import (
-    BRANCH_ABOVE,
-    BRANCH_BELOW,
-    BRANCH_EQUAL,
-    BRANCH_NONPOSITIVE,
-    corrected_equality_branch,
-    corrected_first_branch,
-    design_gains,
-    equality_branch,
-    exact_bounds,
-    paper_bounds,
-    paper_branch,
-    time_to_reach,
-    ultimate_bound,
-)
+from tfcbf_gen.design.fixedtime import (BRANCH_ABOVE, BRANCH_BELOW, BRANCH_EQUAL,
+                                        BRANCH_NONPOSITIVE, corrected_equality_branch,
+                                        corrected_first_branch, design_gains, equality_branch,
+                                        exact_bounds, paper_bounds, paper_branch, time_to_reach,
+                                        ultimate_bound)
 
 CASE_A = (1.0, 1.0, 4.0, 0.9741)  # alpha, beta, mu, delta  (paper, Section IV)
 CASE_B = (0.4, 0.4, 4.0, 0.9713)

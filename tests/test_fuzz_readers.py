@@ -17,8 +17,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.spec import load_spec, parse_spec
-from tfcbf_gen.trajio import read_csv
+from tfcbf_gen.spec.load import load_spec, parse_spec
+from tfcbf_gen.io.trajio import read_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = (ROOT / "specs" / "paper_example.toml").read_text()

@@ -14,10 +14,10 @@ import math
 import numpy as np
 import pytest
 
-from tfcbf_gen import fixedtime
-from tfcbf_gen.analysis import fixed_time_bounds, guarantee
-from tfcbf_gen.barrier import build
-from tfcbf_gen.spec import parse_spec
+from tfcbf_gen.design import fixedtime
+from tfcbf_gen.design.analysis import fixed_time_bounds, guarantee
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.spec.load import parse_spec
 
 SPEC = """\
 name = "verdict"

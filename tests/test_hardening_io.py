@@ -22,10 +22,12 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import cache, fsio, folders
+from tfcbf_gen.io import cache
+from tfcbf_gen.io import fsio
+from tfcbf_gen.io import folders
 from tfcbf_gen.errors import SpecError, TfcbfError
-from tfcbf_gen.spec import load_spec
-from tfcbf_gen.trajio import read_csv, write_csv
+from tfcbf_gen.spec.load import load_spec
+from tfcbf_gen.io.trajio import read_csv, write_csv
 
 CLI = [sys.executable, "-m", "tfcbf_gen"]
 ROOT = Path(__file__).resolve().parents[1]
@@ -357,7 +359,7 @@ def test_item5_csv_reader_streams(tmp_path):
 
 
 def test_item5_csv_row_cap(tmp_path, monkeypatch):
-    import tfcbf_gen.trajio as trajio
+    from tfcbf_gen.io import trajio as trajio
     monkeypatch.setattr(trajio, "MAX_ROWS", 3)
     p = tmp_path / "t.csv"
     p.write_text("t,v\n" + "".join(f"{i},0\n" for i in range(5)))
@@ -427,8 +429,9 @@ def test_item9_truncated_harness_is_rebuilt(spec, tmp_path):
 def test_item12_c_harness_reports_a_full_disk(tmp_path):
     """The harness writes the CSV to stdout; a write error (here /dev/full) is exit 2 with
     the reason, never exit 0 with a short file."""
-    from tfcbf_gen import api, c_harness
-    from tfcbf_gen.spec import parse_spec
+    from tfcbf_gen import api
+    from tfcbf_gen.harness import run as c_harness
+    from tfcbf_gen.spec.load import parse_spec
     design = api.build(parse_spec(SMALL))
     exe = c_harness.build_harness(design, api.deltas(design))
     with open("/dev/full", "wb") as full:

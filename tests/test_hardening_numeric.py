@@ -21,11 +21,14 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import cbuild
-from tfcbf_gen import api, codegen, folders, qp
-from tfcbf_gen.barrier import BIG, build
-from tfcbf_gen.controller import Controller
+from tfcbf_gen import api
+from tfcbf_gen.codegen import generate as codegen
+from tfcbf_gen.io import folders
+from tfcbf_gen.control import qp
+from tfcbf_gen.synthesis.barrier import BIG, build
+from tfcbf_gen.control.controller import Controller
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.spec import parse_spec
+from tfcbf_gen.spec.load import parse_spec
 
 CLI = [sys.executable, "-m", "tfcbf_gen"]
 ROOT = Path(__file__).resolve().parents[1]

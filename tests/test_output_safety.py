@@ -9,11 +9,11 @@ import sys
 import numpy as np
 import pytest
 
-from tfcbf_gen.barrier import build
-from tfcbf_gen.controller import STATUS_INACTIVE, Controller
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.control.controller import STATUS_INACTIVE, Controller
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.spec import parse_spec
-from tfcbf_gen.trajio import read_csv
+from tfcbf_gen.spec.load import parse_spec
+from tfcbf_gen.io.trajio import read_csv
 
 CLI = [sys.executable, "-m", "tfcbf_gen"]
 

@@ -9,12 +9,11 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.parser import MAX_DEPTH, MAX_TEXT, MAX_TREE_DEPTH, parse_expr, parse_task
-from tfcbf_gen.printer import to_text
-from tfcbf_gen.syntax import (
-    FUNCTIONS, RESERVED, AgentRef, Always, BinOp, Call, Eventually, Index, Interval, Name, Neg,
-    Num, Predicate, Task, Until, Vector,
-)
+from tfcbf_gen.lang.parser import MAX_DEPTH, MAX_TEXT, MAX_TREE_DEPTH, parse_expr, parse_task
+from tfcbf_gen.lang.printer import to_text
+from tfcbf_gen.lang.syntax import (FUNCTIONS, RESERVED, AgentRef, Always, BinOp, Call,
+                                   Eventually, Index, Interval, Name, Neg, Num, Predicate, Task,
+                                   Until, Vector)
 
 WHERE = "agents[0].task"
 

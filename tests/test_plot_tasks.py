@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from tfcbf_gen.barrier import build
-from tfcbf_gen.plot_tasks import task_regions
-from tfcbf_gen.spec import parse_spec
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.report.plot_tasks import task_regions
+from tfcbf_gen.spec.load import parse_spec
 
 SPEC = """
 name = "regions"

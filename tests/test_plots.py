@@ -6,11 +6,11 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from tfcbf_gen.barrier import build
-from tfcbf_gen.plots import plot_all
-from tfcbf_gen.sim import Trajectory
-from tfcbf_gen.spec import parse_spec
-from tfcbf_gen.trajio import Table, read_csv, write_csv
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.report.plots import plot_all
+from tfcbf_gen.control.sim import Trajectory
+from tfcbf_gen.spec.load import parse_spec
+from tfcbf_gen.io.trajio import Table, read_csv, write_csv
 
 NAMES = ["barriers.png", "paths.png", "inputs.png", "slack.png"]
 

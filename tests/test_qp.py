@@ -37,16 +37,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import cbuild
-from tfcbf_gen import qp, validate
-from tfcbf_gen.qp import (
-    OsqpQP,
-    QPError,
-    kkt_residuals,
-    make_qp,
-    objective,
-    solve_tiny,
-)
-from tfcbf_gen.spec import load_spec
+from tfcbf_gen.control import qp
+from tfcbf_gen.spec import validate
+from tfcbf_gen.control.qp import OsqpQP, QPError, kkt_residuals, make_qp, objective, solve_tiny
+from tfcbf_gen.spec.load import load_spec
 
 INF = math.inf
 N_PER_M = 16_667

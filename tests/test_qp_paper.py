@@ -4,11 +4,11 @@ item 2: "They agree to 1e-8 on the paper example's QPs")."""
 import numpy as np
 import pytest
 
-from tfcbf_gen.barrier import build
-from tfcbf_gen.controller import Controller
-from tfcbf_gen.qp import OsqpQP, solve_tiny
-from tfcbf_gen.sim import simulate
-from tfcbf_gen.spec import load_spec
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.control.controller import Controller
+from tfcbf_gen.control.qp import OsqpQP, solve_tiny
+from tfcbf_gen.control.sim import simulate
+from tfcbf_gen.spec.load import load_spec
 
 DELTA = {"r1": 1.345, "r2": 1.415, "r3": 1.415}
 

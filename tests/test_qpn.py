@@ -23,8 +23,8 @@ import pytest
 
 import cbuild
 import qpn_family as F
-from tfcbf_gen.qp import QPError, solve_tiny
-from tfcbf_gen.qpn import STATUS_INFEASIBLE, iteration_cap, solve_rows
+from tfcbf_gen.control.qp import QPError, solve_tiny
+from tfcbf_gen.control.qpn import STATUS_INFEASIBLE, iteration_cap, solve_rows
 
 SHAPES = [(m, r) for m in range(1, 7) for r in (0, 1, 2, 3, 5, 8, 10)]
 N_TOTAL = 100_002

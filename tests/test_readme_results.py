@@ -29,11 +29,11 @@ import pytest
 
 from test_closed_loop import PAPER, PAPER_04, paper_run
 from test_references import paper_omni_g
-from tfcbf_gen import fixedtime
-from tfcbf_gen.analysis import fixed_time_bounds, guarantee
-from tfcbf_gen.barrier import build
-from tfcbf_gen.robustness import robustness
-from tfcbf_gen.sim import simulate
+from tfcbf_gen.design import fixedtime
+from tfcbf_gen.design.analysis import fixed_time_bounds, guarantee
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.report.robustness import robustness
+from tfcbf_gen.control.sim import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -147,7 +147,7 @@ def _computed_row(run, ab) -> dict[str, object]:
 def test_paper_example_table(name):
     rows = tables_after(results_section(), f"**{name}**")
     run = paper_run(SPECS[name])
-    from tfcbf_gen.analysis import resolve_deltas
+    from tfcbf_gen.design.analysis import resolve_deltas
     methods = {k: v.method for k, v in resolve_deltas(run.design).items()}
     rob = robustness(run.design.spec, run.traj)
     assert [r["agent"] for r in rows] == [a.agent.name for a in run.design.agents]
@@ -275,7 +275,7 @@ def test_claim_tasks_satisfied_and_only_least_violation_guaranteed():
 def test_claim_raising_r_des_turns_it_into_a_guarantee():
     """"Raising r_des above the level (and gamma_inf_fraction accordingly) turns that into
     a guarantee" -- with the README's delta of r2/r3 (1.415) for every agent."""
-    from tfcbf_gen.spec import load_spec
+    from tfcbf_gen.spec.load import load_spec
     spec = load_spec(PAPER)
     agents = tuple(dataclasses.replace(a, barrier=dataclasses.replace(
         a.barrier, r_des=1.0, gamma_inf_fraction=0.6)) for a in spec.agents)
@@ -318,7 +318,8 @@ def test_claim_figure_dashed_line_is_the_exact_level(tmp_path, monkeypatch):
     """"the dashed line labelled -eps_max is -1.1 V*, the `exact.target` of `bounds`": the
     barrier figure of `simulate --plots` draws, per agent, a dashed line at -exact.target."""
     import cbuild
-    from tfcbf_gen import commands, plots
+    from tfcbf_gen.cli import commands
+    from tfcbf_gen.report import plots
     path = tmp_path / "fig_team.toml"
     path.write_text(cbuild.small_team_spec("fig_team"))
     figures = []

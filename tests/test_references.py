@@ -36,12 +36,13 @@ import numpy as np
 import pytest
 
 import cbuild
-from tfcbf_gen import api, c_harness
-from tfcbf_gen.barrier import build
-from tfcbf_gen.models import builtin, dynamics_function
-from tfcbf_gen.robustness import robustness
-from tfcbf_gen.sim import simulate
-from tfcbf_gen.spec import parse_spec
+from tfcbf_gen import api
+from tfcbf_gen.harness import run as c_harness
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.models.dynamics import builtin, dynamics_function
+from tfcbf_gen.report.robustness import robustness
+from tfcbf_gen.control.sim import simulate
+from tfcbf_gen.spec.load import parse_spec
 
 H_STEP = 1e-4
 

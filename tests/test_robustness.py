@@ -15,12 +15,11 @@ import numpy as np
 import pytest
 
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.robustness import (
-    AgentRobustness, OperatorRobustness, robustness, robustness_json,
-)
-from tfcbf_gen.sim import Trajectory
-from tfcbf_gen.spec import parse_spec
-from tfcbf_gen.trajio import Table, read_csv, write_csv
+from tfcbf_gen.report.robustness import (AgentRobustness, OperatorRobustness, robustness,
+                                         robustness_json)
+from tfcbf_gen.control.sim import Trajectory
+from tfcbf_gen.spec.load import parse_spec
+from tfcbf_gen.io.trajio import Table, read_csv, write_csv
 
 
 # ------------------------------------------------------------------------------ helpers

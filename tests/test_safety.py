@@ -10,10 +10,10 @@ import pytest
 
 from tfcbf_gen import api
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.robustness import robustness
-from tfcbf_gen.safety import build_rows, min_separation
-from tfcbf_gen.safety_report import stalled
-from tfcbf_gen.spec import parse_spec
+from tfcbf_gen.report.robustness import robustness
+from tfcbf_gen.synthesis.safety import build_rows, min_separation
+from tfcbf_gen.report.safety import stalled
+from tfcbf_gen.spec.load import parse_spec
 
 SWAP = Path(__file__).parent / "specs" / "safety_swap.toml"
 OMNI = Path(__file__).parent / "specs" / "safety_swap_omni.toml"
@@ -75,8 +75,8 @@ def test_rows_match_finite_differences():
 def _fine_minimum(spec, traj, sub: int = 10):
     """(min pair distance, min clearance) over the whole run, between samples too: each
     period is re-integrated from the sample with the held input by ``sub`` RK4 steps."""
-    from tfcbf_gen.fastfn import Evaluator
-    from tfcbf_gen.sim import plant_function, rk4
+    from tfcbf_gen.synthesis.fastfn import Evaluator
+    from tfcbf_gen.control.sim import plant_function, rk4
     F = Evaluator(plant_function(spec))
     X = np.hstack([traj.x[a.name] for a in spec.agents])
     U = np.hstack([traj.u[a.name] for a in spec.agents])
@@ -109,7 +109,7 @@ def test_swap_keeps_separation_and_clearance(path):
 
 @pytest.mark.parametrize("path", [SWAP, OMNI])
 def test_swap_c_bit_identical(path):
-    from tfcbf_gen.reports import compare_data
+    from tfcbf_gen.report.texts import compare_data
     data = compare_data(path)
     assert data["max_abs_state_error"] == 0.0
     assert data["max_abs_input_error"] == 0.0
@@ -143,8 +143,8 @@ def test_without_safety_the_swap_collides():
 def test_infeasible_hard_row_gives_defined_least_violation_input():
     """An agent whose box forces it towards the obstacle (u >= 0.5 per axis): the hard row
     cannot hold, the step says so (status 2) and brakes as hard as the box allows."""
-    from tfcbf_gen.controller import Controller
-    from tfcbf_gen.qpn import STATUS_INFEASIBLE
+    from tfcbf_gen.control.controller import Controller
+    from tfcbf_gen.control.qpn import STATUS_INFEASIBLE
     text = _with("x0 = [-2.0, -1.9]\nu_max = 2.0", "x0 = [-0.45, -0.45]\nu_min = [0.5, 0.5]\n"
                  "u_max = [1.0, 1.0]")
     spec = parse_spec(text)
@@ -158,7 +158,7 @@ def test_infeasible_hard_row_gives_defined_least_violation_input():
 
 
 def test_spec_without_safety_copies_no_safety_runtime():
-    from tfcbf_gen import codegen
+    from tfcbf_gen.codegen import generate as codegen
     spec = api.load_spec(Path(__file__).parents[1] / "specs" / "paper_example_04.toml")
     files = codegen.generate_files(api.build(spec), api.deltas(api.build(spec)))
     assert not set(codegen.SAFETY_RUNTIME_FILES) & set(files)
@@ -167,7 +167,7 @@ def test_spec_without_safety_copies_no_safety_runtime():
 
 
 def test_bounds_claims_no_task_guarantee_under_safety():
-    from tfcbf_gen.reports import bounds_data, check_report
+    from tfcbf_gen.report.texts import bounds_data, check_report
     data = bounds_data(SWAP)
     for name, e in data["agents"].items():
         assert e["guarantee"]["satisfaction_guaranteed"] is False
@@ -180,14 +180,14 @@ def test_bounds_claims_no_task_guarantee_under_safety():
 
 
 def test_paths_figure_draws_obstacles_and_violations(tmp_path):
-    from tfcbf_gen.plots import plot_all
+    from tfcbf_gen.report.plots import plot_all
     head, rest = TEXT.split("\n[safety]\n")
     spec_nosafety = parse_spec(head + "\n[constants]" + rest.split("[constants]")[1])
     traj = api.simulate(spec_nosafety)  # collides: violations must be drawn
     spec = parse_spec(TEXT)
     import matplotlib
     matplotlib.use("Agg")
-    from tfcbf_gen import plots
+    from tfcbf_gen.report import plots
     fig = plots._paths(traj.t, plots._read(traj, spec)[1], 2.0, (), spec.safety)
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert "obstacle" in labels

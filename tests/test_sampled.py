@@ -20,12 +20,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfcbf_gen import api, controller, sim
-from tfcbf_gen.barrier import build
-from tfcbf_gen.chatter import LIMIT_FRACTION, LIMIT_RUN, chatter, team_chatter
-from tfcbf_gen.robustness import robustness
-from tfcbf_gen.sampled import sampled_guarantee
-from tfcbf_gen.spec import load_spec
+from tfcbf_gen import api
+from tfcbf_gen.control import controller
+from tfcbf_gen.control import sim
+from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.control.chatter import LIMIT_FRACTION, LIMIT_RUN, chatter, team_chatter
+from tfcbf_gen.report.robustness import robustness
+from tfcbf_gen.design.sampled import sampled_guarantee
+from tfcbf_gen.spec.load import load_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").glob("*.toml")) + sorted((ROOT / "tests" / "specs").glob("*.toml"))
@@ -175,7 +177,7 @@ def test_continuous_option_builds_the_papers_row():
 def test_python_and_c_closed_loops_are_bit_identical(path, monkeypatch, tmp_path):
     import cbuild
     monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
-    from tfcbf_gen import reports
+    from tfcbf_gen.report import texts as reports
     data = reports.compare_data(path)
     assert data["max_abs_state_error"] == 0.0 and data["max_abs_input_error"] == 0.0
 
@@ -184,7 +186,7 @@ def test_the_guarantee_check_fails_when_a3_is_replaced_by_delta():
     """On the conflict spec the slack lets agent a's H fall far below the continuous-time
     level; the sampled statement accounts for it through a3, and the check of the test above
     fails when a3 is dropped (delta used instead)."""
-    from tfcbf_gen import fixedtime
+    from tfcbf_gen.design import fixedtime
     spec = load_spec(ROOT / "tests" / "specs" / "conflict.toml")
     design = build(spec)
     delta = {k: v.value for k, v in api.deltas(design).items()}
@@ -206,7 +208,7 @@ def test_the_guarantee_check_fails_when_a3_is_replaced_by_delta():
 ])
 def test_bad_constraint_options_are_located_errors(line, where, what):
     from tfcbf_gen.errors import SpecError
-    from tfcbf_gen.spec import parse_spec
+    from tfcbf_gen.spec.load import parse_spec
     text = (ROOT / "tests" / "specs" / "parked.toml").read_text()
     text = text.replace("[analysis]", f"[defaults]\n{line}\n\n[analysis]", 1)
     with pytest.raises(SpecError) as exc:
@@ -216,7 +218,7 @@ def test_bad_constraint_options_are_located_errors(line, where, what):
 
 def test_simulate_prints_the_chatter_summary_as_json(tmp_path, capsys, monkeypatch):
     import json
-    from tfcbf_gen import cli
+    from tfcbf_gen.cli import main as cli
     monkeypatch.setenv("TFCBF_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "run.csv"
     assert cli.main(["simulate", str(ROOT / "tests" / "specs" / "parked.toml"), "-o", str(out),
@@ -230,7 +232,8 @@ def test_simulate_prints_the_chatter_summary_as_json(tmp_path, capsys, monkeypat
 
 
 def test_check_and_bounds_warn_for_the_continuous_row(tmp_path, capsys, monkeypatch):
-    from tfcbf_gen import cli, reports
+    from tfcbf_gen.cli import main as cli
+    from tfcbf_gen.report import texts as reports
     monkeypatch.setenv("TFCBF_CACHE", str(tmp_path / "cache"))
     text = (ROOT / "tests" / "specs" / "parked.toml").read_text()
     path = tmp_path / "parked_ct.toml"

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfcbf_gen import cli
+from tfcbf_gen.cli import main as cli
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.spec import MAX_FILE_BYTES, load_spec, parse_spec
+from tfcbf_gen.spec.load import MAX_FILE_BYTES, load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parents[1]
 SPECS = ROOT / "specs"
@@ -123,7 +123,7 @@ def test_shipped_specs_load(file, alpha):
         assert agent.tuning.alpha == agent.tuning.beta == alpha
         assert agent.tuning.mu == 4.0 and agent.tuning.delta is None
         assert agent.input_weight == (1.0, 1.0, 1.0)
-    from tfcbf_gen.printer import to_text
+    from tfcbf_gen.lang.printer import to_text
     assert to_text(spec.agent("r1").task) == (
         "G[15,90](norm(r1.p + g1 - r2.p) <= 2) & G[25,35](norm(r1.p + g2 - r3.p) <= 7.7) "
         "& F[50,90](norm(r1.p - g3) <= 2)")

@@ -39,7 +39,7 @@ the repository (spec reference, method, architecture, C API).
 
 __version__ = "0.1.0"
 
-_API = {"load_spec": "spec", "parse_spec": "spec", "build": "api", "deltas": "api",
+_API = {"load_spec": "spec.load", "parse_spec": "spec.load", "build": "api", "deltas": "api",
         "simulate": "api", "generate": "api", "robustness": "api"}
 
 __all__ = ["__version__", *_API]

@@ -17,9 +17,11 @@ import math
 from pathlib import Path
 from typing import Mapping
 
-from . import analysis, barrier, codegen
+from .design import analysis
+from .synthesis import barrier
+from .codegen import generate as codegen
 from .errors import TfcbfError
-from .spec import Spec, load_spec
+from .spec.load import Spec, load_spec
 
 __all__ = ["load_spec", "build", "deltas", "simulate", "generate", "robustness", "DeltaLike"]
 
@@ -34,7 +36,7 @@ def _spec(spec: Spec | str | Path) -> Spec:
 def build(spec: Spec | str | Path) -> barrier.Design:
     """The design step and Steps A-C for every agent (:mod:`tfcbf_gen.design`,
     :mod:`tfcbf_gen.barrier`): the values a spec leaves out are designed."""
-    from .design import design
+    from .design.auto import design
     return design(_spec(spec))
 
 
@@ -69,7 +71,7 @@ def _estimates(design: barrier.Design, delta: DeltaLike | None,
 def simulate(design, qp: str = "tiny", delta: DeltaLike | None = None, progress: bool = False):
     """Python closed loop (:class:`tfcbf_gen.sim.Trajectory`); ``delta`` maps each agent to
     a number or a DeltaEstimate, by default :func:`deltas`."""
-    from .sim import simulate as run
+    from .control.sim import simulate as run
     design = _design(design)
     d = _estimates(design, delta, qp)
     return run(design, {k: v.value for k, v in d.items()}, qp, progress=progress)
@@ -88,5 +90,5 @@ def generate(design, out: str | Path | None = None, delta: DeltaLike | None = No
 def robustness(spec, trajectory):
     """STL robustness of each agent's task on ``trajectory`` (a Trajectory or a CSV Table):
     ``{agent: AgentRobustness}`` (:mod:`tfcbf_gen.robustness`)."""
-    from .robustness import robustness as rob
+    from .report.robustness import robustness as rob
     return rob(_spec(spec), trajectory)

@@ -1,0 +1,521 @@
+r"""The per-agent QP of a TFCBF controller: exact solver, OSQP reference, KKT check.
+
+Problem (docs/method.md §6.2; docs/method.md §6). The paper's QP (Sharifi &
+Dimarogonas, Section III, subsection "QP based formulation") is ``min 1/2 z^T z``
+over ``z = (u_k, eps_k)`` subject to the fixed-time CBF constraint, i.e.
+``q_i = 1``, ``p = 1``, no input bounds. The tool generalises it to diagonal
+input weights, a slack weight ``p`` (the spec's ``slack_weight``, which must be
+large, docs/method.md §6.3), a nominal input and a box::
+
+    min_{u, eps}  1/2 sum_i q_i (u_i - unom_i)^2 + 1/2 p eps^2
+    s.t.          a . u + eps >= c,   lb_i <= u_i <= ub_i,   eps >= 0
+
+with ``a = dH/dx_k g_k`` and ``c = delta - rho(H) - dH/dt - dH/dx_k f_k``;
+``q_i > 0``, ``p > 0``, ``lb_i <= ub_i`` (either may be infinite), ``unom``
+finite (default 0). It is always feasible (``eps`` large) and strictly convex.
+
+KKT conditions. With ``lam >= 0`` the multiplier of ``a . u + eps >= c``::
+
+    u_i(lam) = clip(unom_i + lam a_i / q_i, lb_i, ub_i),   eps(lam) = lam / p,
+    lam >= 0,   phi(lam) >= c,   lam (phi(lam) - c) = 0,
+    phi(lam) = a . u(lam) + lam / p.
+
+(``eps >= 0`` is never active: ``eps = lam / p >= 0``.) Each ``a_i u_i(lam)`` is
+continuous and non-decreasing, because ``u_i`` moves in the direction of
+``a_i`` until it is clipped, and ``lam / p`` is strictly increasing; so ``phi`` is
+continuous, piecewise affine and strictly increasing. Therefore
+
+* if ``phi(0) = a . clip(unom, lb, ub) >= c``: ``lam = 0``, ``u = clip(unom)``,
+  ``eps = 0``;
+* else ``lam`` is the unique root of ``phi(lam) = c`` in ``(0, inf)``.
+
+Algorithm (:func:`solve_tiny`, and ``tfcbf_qp_solve`` in
+``runtime/tfcbf_qp.c``). Component ``i`` with ``a_i != 0`` is free for
+``lam in [t_in_i, t_out_i]``: ``unom_i + lam a_i/q_i`` enters the box at
+``t_in_i`` (0 when ``unom_i`` is inside) and leaves it at ``t_out_i`` (``inf``
+when the bound in the direction of ``a_i`` is infinite). The finite
+breakpoints ``> 0`` (at most ``2m``) are sorted (insertion sort). On each segment
+``[lo, hi]`` between consecutive distinct breakpoints
+``phi(lam) = base + slope * lam`` with ``slope = 1/p + sum_{free} a_i^2/q_i`` and
+``base = sum_{free} a_i unom_i + sum_{clipped} a_i u_i``, recomputed on each
+segment. The first segment with ``phi(hi) >= c`` (the last has ``hi = inf``)
+holds the root ``lam = (c - base) / slope``, clamped to ``[lo, hi]``. Without
+bounds and ``unom = 0`` this is ``lam = max(0, c) / (sum a_i^2/q_i + 1/p)``;
+``a = 0`` gives ``lam = c p``. The result is exact up to rounding.
+
+Bit-for-bit parity. :func:`solve_tiny` uses Python floats and the same
+floating-point operations in the same order as the C (double build), so the two
+agree bitwise; change them together. Error codes are those of
+``runtime/tfcbf_types.h`` (``STATUS_*`` here, read by :mod:`tfcbf_gen.status`); bad input raises :class:`QPError`
+carrying the code the C function returns.
+
+Extension. A second halfspace (e.g. an inter-agent collision CBF) breaks the
+single-multiplier structure this solver relies on. For that case
+use CasADi's ``qrqp`` conic solver (code-generates to self-contained C) or
+OSQP/DAQP embedded. Behind :func:`make_qp` they would all keep the same
+``solve`` interface, with ``a``/``c`` becoming a matrix and a vector; this module
+holds the QP and nothing else.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from ..errors import TfcbfError
+from ..synthesis.status import MESSAGES, Status
+
+__all__ = [
+    "QPSolution",
+    "QPError",
+    "solve_tiny",
+    "TinyQP",
+    "OsqpQP",
+    "make_qp",
+    "kkt_residual",
+    "kkt_residuals",
+    "objective",
+    "STATUS_OK",
+    "STATUS_INACTIVE",
+    "STATUS_ERR_ARG",
+    "STATUS_ERR_NONFINITE",
+    "STATUS_ERR_WEIGHT",
+    "STATUS_ERR_BOUNDS",
+    "STATUS_ERR_NUMERIC",
+    "STATUS_ERR_EVAL",
+    "STATUS_ERR_OVERFLOW",
+    "STATUS_ERR_TIME",
+    "STATUS_MESSAGES",
+]
+
+# The runtime's status codes (tfcbf_gen.status reads them from tfcbf_types.h).
+STATUS_OK = Status.OK
+STATUS_INACTIVE = Status.INACTIVE
+STATUS_ERR_ARG = Status.ERR_ARG
+STATUS_ERR_NONFINITE = Status.ERR_NONFINITE
+STATUS_ERR_WEIGHT = Status.ERR_WEIGHT
+STATUS_ERR_BOUNDS = Status.ERR_BOUNDS
+STATUS_ERR_NUMERIC = Status.ERR_NUMERIC
+STATUS_ERR_EVAL = Status.ERR_EVAL
+STATUS_MESSAGES = MESSAGES
+STATUS_ERR_OVERFLOW = Status.ERR_OVERFLOW
+STATUS_ERR_TIME = Status.ERR_TIME
+QP_TOL = 1e-9  # TFCBF_QP_TOL of the double build
+
+_INF = math.inf
+
+
+class QPError(TfcbfError):
+    """The QP could not be solved: bad input, overflow, or a solver failure.
+
+    ``status`` is the runtime status code (``STATUS_*``) or, for OSQP
+    failures, ``None`` with the OSQP status in the message.
+    """
+
+    def __init__(self, message: str, status: int | None = None):
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class QPSolution:
+    """Optimal ``u`` (shape ``(m,)``, read-only), slack ``eps``, multiplier ``lam``
+    of ``a . u + eps >= c`` and ``status`` (0 = solved)."""
+
+    u: np.ndarray
+    eps: float
+    lam: float
+    status: int
+
+
+# ----------------------------------------------------------------------------
+# Exact solver. Every helper mirrors the static function of the same name in
+# tfcbf_qp.c; keep the operations and their order identical.
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    if v < lo:
+        v = lo
+    if v > hi:
+        v = hi
+    return v
+
+
+def _breaks(ai: float, qi: float, lbi: float, ubi: float, ui: float):
+    """(t_in, t_out, v_out) of a component with a_i != 0."""
+    if ai > 0.0:
+        t_in = (lbi - ui) * qi / ai if ui < lbi else 0.0
+        t_out = (ubi - ui) * qi / ai if ubi < _INF else _INF
+        return t_in, t_out, ubi
+    t_in = (ubi - ui) * qi / ai if ui > ubi else 0.0
+    t_out = (lbi - ui) * qi / ai if lbi > -_INF else _INF
+    return t_in, t_out, lbi
+
+
+def _free(ai, qi, lbi, ubi, ui, lo, hi):
+    """(is_free, value) of a component with a_i != 0 on the segment (lo, hi)."""
+    t_in, t_out, v_out = _breaks(ai, qi, lbi, ubi, ui)
+    if t_out <= lo:
+        return False, v_out
+    if t_in >= hi:
+        return False, _clip(ui, lbi, ubi)
+    return True, ui
+
+
+def _affine(m, a, q, p, lb, ub, un, lo, hi):
+    """(base, slope) of phi on the segment (lo, hi)."""
+    b = 0.0
+    s = 1.0 / p
+    for i in range(m):
+        if a[i] == 0.0:
+            continue
+        free, v = _free(a[i], q[i], lb[i], ub[i], un[i], lo, hi)
+        if free:
+            b = b + a[i] * v
+            s = s + a[i] * a[i] / q[i]
+        else:
+            b = b + a[i] * v
+    return b, s
+
+
+def _inputs(m, a, q, lb, ub, un, lo, hi, lam):
+    u = [0.0] * m
+    for i in range(m):
+        if a[i] == 0.0:
+            u[i] = _clip(un[i], lb[i], ub[i])
+            continue
+        free, v = _free(a[i], q[i], lb[i], ub[i], un[i], lo, hi)
+        u[i] = _clip(un[i] + lam * a[i] / q[i], lb[i], ub[i]) if free else v
+    return u
+
+
+def _breakpoints(m, a, q, lb, ub, un):
+    w = []
+    for i in range(m):
+        if a[i] == 0.0:
+            continue
+        t_in, t_out, _ = _breaks(a[i], q[i], lb[i], ub[i], un[i])
+        if 0.0 < t_in < _INF:
+            w.append(t_in)
+        if 0.0 < t_out < _INF:
+            w.append(t_out)
+    for i in range(1, len(w)):  # insertion sort, ascending
+        x = w[i]
+        j = i - 1
+        while j >= 0 and w[j] > x:
+            w[j + 1] = w[j]
+            j -= 1
+        w[j + 1] = x
+    return w
+
+
+def _isfinite(x: float) -> bool:
+    return -_INF < x < _INF
+
+
+def _check(m, a, c, q, p, lb, ub, un) -> int:
+    if not _isfinite(c):
+        return STATUS_ERR_NONFINITE
+    for i in range(m):
+        if not _isfinite(a[i]):
+            return STATUS_ERR_NONFINITE
+    return check_weights_box(m, q, p, lb, ub, un)
+
+
+def check_weights_box(m, q, p, lb, ub, un) -> int:
+    """``tfcbf_qp_check_weights_box``: the checks every exact QP shares, after its rows:
+    finite weights and nominal input, then weights > 0, then a non-empty box."""
+    if not _isfinite(p):
+        return STATUS_ERR_NONFINITE
+    for i in range(m):
+        if not (_isfinite(q[i]) and _isfinite(un[i])):
+            return STATUS_ERR_NONFINITE
+    if not p > 0.0:
+        return STATUS_ERR_WEIGHT
+    for i in range(m):
+        if not q[i] > 0.0:
+            return STATUS_ERR_WEIGHT
+    for i in range(m):
+        if not lb[i] <= ub[i] or lb[i] >= _INF or ub[i] <= -_INF:
+            return STATUS_ERR_BOUNDS
+    return STATUS_OK
+
+
+def _verify(m, a, c, un, u, eps) -> int:
+    """``tfcbf_qp_verify``: the answer meets ``a.u + eps >= c`` up to rounding
+    (``g >= -QP_TOL * scale``, ``scale = |c| + eps + sum |a_i| (|u_i| + |unom_i|)``), or the
+    status is STATUS_ERR_OVERFLOW (an intermediate such as 1/p or a_i^2/q_i overflowed)."""
+    g = eps - c
+    scale = abs(c) + eps
+    for i in range(m):
+        g = g + a[i] * u[i]
+        scale = scale + abs(a[i]) * (abs(u[i]) + abs(un[i]))
+    if not (_isfinite(g) and _isfinite(scale)):
+        return STATUS_ERR_OVERFLOW
+    return STATUS_OK if g >= -(QP_TOL * scale) else STATUS_ERR_OVERFLOW
+
+
+def _overflow() -> QPError:
+    return QPError(f"QP failed: {STATUS_MESSAGES[STATUS_ERR_OVERFLOW]}", STATUS_ERR_OVERFLOW)
+
+
+def floats(x, m: int, name: str) -> list[float]:
+    """x as a list of m Python floats; a scalar is broadcast."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim == 0:
+        return [float(arr)] * m
+    if arr.shape != (m,):
+        raise QPError(f"{name} has shape {arr.shape}, expected ({m},)", STATUS_ERR_ARG)
+    return arr.tolist()
+
+
+def _prepare(a, c, q, p, lb, ub, unom):
+    """Validated inputs as Python floats: (m, a, c, q, p, lb, ub, unom)."""
+    a_arr = np.asarray(a, dtype=float)
+    if a_arr.ndim != 1 or a_arr.shape[0] == 0:
+        raise QPError(f"a must be a non-empty vector, got shape {a_arr.shape}", STATUS_ERR_ARG)
+    m = a_arr.shape[0]
+    av = a_arr.tolist()
+    qv = floats(q, m, "q")
+    lbv = floats(lb, m, "lb")
+    ubv = floats(ub, m, "ub")
+    unv = [0.0] * m if unom is None else floats(unom, m, "unom")
+    cf, pf = float(c), float(p)
+    st = _check(m, av, cf, qv, pf, lbv, ubv, unv)
+    if st != STATUS_OK:
+        raise QPError(f"QP input rejected: {STATUS_MESSAGES[st]}", st)
+    return m, av, cf, qv, pf, lbv, ubv, unv
+
+
+def solve_tiny(a, c, q, p, lb, ub, unom=None) -> QPSolution:
+    """Exact solution of the QP above (Python twin of ``tfcbf_qp_solve``).
+
+    a: (m,) constraint row; c: right-hand side; q: (m,) or scalar input weights
+    (> 0); p: slack weight (> 0); lb, ub: (m,) or scalar bounds (may be
+    +-inf); unom: (m,) nominal input or None (= 0). Raises :class:`QPError`
+    with the C status code on bad input or overflow.
+    """
+    m, a, c, q, p, lb, ub, un = _prepare(a, c, q, p, lb, ub, unom)
+    u = [_clip(un[i], lb[i], ub[i]) for i in range(m)]
+    phi0 = 0.0
+    for i in range(m):
+        phi0 = phi0 + a[i] * u[i]
+    if phi0 >= c:  # constraint inactive at the nominal input
+        if _verify(m, a, c, un, u, 0.0) != STATUS_OK:
+            raise _overflow()
+        return _solution(u, 0.0, 0.0, STATUS_OK)
+    w = _breakpoints(m, a, q, lb, ub, un)
+    lo, hi = 0.0, _INF
+    b, s = 0.0, 1.0
+    found = False
+    for hi in w:  # first segment with phi(hi) >= c
+        if hi <= lo:
+            continue
+        b, s = _affine(m, a, q, p, lb, ub, un, lo, hi)
+        if b + s * hi >= c:
+            found = True
+            break
+        lo = hi
+    if not found:
+        hi = _INF
+        b, s = _affine(m, a, q, p, lb, ub, un, lo, hi)
+    lam = (c - b) / s
+    if lam < lo:
+        lam = lo
+    if lam > hi:
+        lam = hi
+    u = _inputs(m, a, q, lb, ub, un, lo, hi, lam)
+    eps = lam / p
+    if not (_isfinite(lam) and _isfinite(eps) and all(_isfinite(x) for x in u)):
+        raise QPError(f"QP failed: {STATUS_MESSAGES[STATUS_ERR_NUMERIC]}", STATUS_ERR_NUMERIC)
+    if _verify(m, a, c, un, u, eps) != STATUS_OK:
+        raise _overflow()
+    return _solution(u, eps, lam, STATUS_OK)
+
+
+def _solution(u: Sequence[float], eps: float, lam: float, status: int) -> QPSolution:
+    arr = np.array(u, dtype=float)
+    arr.flags.writeable = False
+    return QPSolution(u=arr, eps=float(eps), lam=float(lam), status=status)
+
+
+class TinyQP:
+    """:func:`solve_tiny` behind the back-end interface of :func:`make_qp`."""
+
+    kind = "tiny"
+
+    def __init__(self, m: int):
+        if m <= 0:
+            raise QPError(f"m must be positive, got {m}", STATUS_ERR_ARG)
+        self.m = m
+
+    def solve(self, a, c, q, p, lb, ub, unom=None) -> QPSolution:
+        if np.shape(a) != (self.m,):
+            raise QPError(f"a has shape {np.shape(a)}, expected ({self.m},)", STATUS_ERR_ARG)
+        return solve_tiny(a, c, q, p, lb, ub, unom)
+
+
+# ----------------------------------------------------------------------------
+# OSQP reference.
+
+
+class OsqpQP:
+    """The same QP through OSQP (1.x API), set up once and updated per solve.
+
+    Variables ``z = (u, eps)``; ``P = diag(q, p)``, linear term ``(-q*unom, 0)``;
+    constraint rows ``[a, 1] z >= c`` and the ``u`` box (infinite bounds are
+    OSQP's ``OSQP_INFTY``). The row ``eps >= 0`` is left out on purpose: it is
+    implied at the optimum (``eps = lam/p >= 0``; a negative ``eps`` could be
+    raised to 0, staying feasible and lowering the cost), so the solution is the
+    same, and with the row OSQP needed up to ~10^5 ADMM iterations on instances
+    whose boxes saturate (measured with osqp 1.1.3) instead of ~10^2 without
+    it. The sparsity pattern is fixed (``a_i`` stored even when 0), so every
+    solve after the first is an ``update``, warm-started. A status other than
+    "solved" raises :class:`QPError`; ``info`` holds OSQP's info of the last
+    solve. OSQP prints "Polishing not needed ..." (through ``sys.stdout``)
+    whatever ``verbose`` says; ``quiet`` discards ``sys.stdout`` output during
+    each solve (process-wide while it runs, like any stdout redirection).
+
+    OSQP's tolerances are absolute/relative residual tolerances, not a
+    solution accuracy: on badly scaled data (e.g. ``a_i^2/q_i`` ~ 1e20) it may
+    stop with max_iter; on moderately scaled data it agrees with
+    :func:`solve_tiny` to ~1e-6 or better (tests/test_qp.py).
+    """
+
+    kind = "osqp"
+
+    def __init__(self, m: int, *, eps_abs: float = 1e-10, eps_rel: float = 1e-10,
+                 max_iter: int = 50_000, polishing: bool = True,
+                 polish_refine_iter: int = 20, warm_starting: bool = True,
+                 quiet: bool = True, **settings):
+        if m <= 0:
+            raise QPError(f"m must be positive, got {m}", STATUS_ERR_ARG)
+        self.m = m
+        self.quiet = quiet
+        self.settings = {"eps_abs": eps_abs, "eps_rel": eps_rel, "max_iter": max_iter,
+                         "polishing": polishing, "polish_refine_iter": polish_refine_iter,
+                         "warm_starting": warm_starting, "verbose": False, **settings}
+        self._solver = None
+        self.info = None  # OSQP's info of the last solve (status, iter, prim_res, dual_res ...)
+        # CSC pattern of A ((m+1) x (m+1)): column j < m holds rows 0 and j+1
+        # (a_j and the box row of u_j); column m holds row 0 (eps).
+        self._a_indices = np.array([r for j in range(m) for r in (0, j + 1)] + [0],
+                                   dtype=np.int64)
+        self._a_indptr = np.append(np.arange(0, 2 * m + 1, 2), 2 * m + 1).astype(np.int64)
+        self._p_pattern = (np.arange(m + 1, dtype=np.int64), np.arange(m + 2, dtype=np.int64))
+
+    def _data(self, a, c, q, p, lb, ub, un):
+        m = self.m
+        px = np.array(q + [p])
+        lin = np.array([-q[i] * un[i] for i in range(m)] + [0.0])
+        ax = np.ones(2 * m + 1)
+        ax[0:2 * m:2] = a
+        return px, lin, ax, np.array([c] + lb), np.array([_INF] + ub)
+
+    def solve(self, a, c, q, p, lb, ub, unom=None) -> QPSolution:
+        import osqp
+        import scipy.sparse as sp
+
+        m, a, c, q, p, lb, ub, un = _prepare(a, c, q, p, lb, ub, unom)
+        if m != self.m:
+            raise QPError(f"a has {m} entries, expected {self.m}", STATUS_ERR_ARG)
+        px, lin, ax, lo, up = self._data(a, c, q, p, lb, ub, un)
+        with _quiet_stdout(self.quiet):
+            if self._solver is None:
+                P = sp.csc_matrix((px, *self._p_pattern), shape=(m + 1, m + 1))
+                A = sp.csc_matrix((ax, self._a_indices, self._a_indptr), shape=(m + 1, m + 1))
+                solver = osqp.OSQP()
+                solver.setup(P, lin, A, lo, up, **self.settings)
+                self._solver = solver
+            else:
+                self._solver.update(q=lin, l=lo, u=up, Px=px, Ax=ax)
+            res = self._solver.solve(raise_error=False)
+        self.info = res.info
+        if res.info.status_val != osqp.SolverStatus.OSQP_SOLVED:
+            raise QPError(f"OSQP did not solve the QP: status {res.info.status!r} "
+                          f"after {res.info.iter} iterations")
+        x = np.asarray(res.x, dtype=float)
+        return _solution(x[:m].tolist(), max(float(x[m]), 0.0), float(-res.y[0]), STATUS_OK)
+
+
+class _Discard(io.TextIOBase):
+    def write(self, s: str) -> int:
+        return len(s)
+
+
+def _quiet_stdout(enabled: bool):
+    """Discard what OSQP's extension writes to ``sys.stdout`` (PySys_WriteStdout)."""
+    return contextlib.redirect_stdout(_Discard()) if enabled else contextlib.nullcontext()
+
+
+def make_qp(kind: str, m: int):
+    """QP back end for ``m`` inputs: ``"tiny"`` (exact, as in the C) or
+    ``"osqp"`` (reference). Both have ``solve(a, c, q, p, lb, ub, unom=None)``."""
+    backends = {"tiny": TinyQP, "osqp": OsqpQP}
+    if kind not in backends:
+        raise ValueError(f"unknown QP back end {kind!r}; expected one of {sorted(backends)}")
+    return backends[kind](m)
+
+
+# ----------------------------------------------------------------------------
+# Checks.
+
+
+def objective(u, eps, q, p, unom=None):
+    """1/2 sum_i q_i (u_i - unom_i)^2 + 1/2 p eps^2; ``u`` of shape ``(..., m)``
+    (a batch gives an array, one instance a float)."""
+    u = np.asarray(u, dtype=float)
+    d = u - (0.0 if unom is None else np.asarray(unom, dtype=float))
+    eps = np.asarray(eps, dtype=float)
+    f = 0.5 * np.sum(np.asarray(q, dtype=float) * d * d, axis=-1) + 0.5 * np.asarray(p) * eps * eps
+    return float(f) if np.ndim(f) == 0 else f
+
+
+def kkt_residual(sol: QPSolution, a, c, q, p, lb, ub, unom=None) -> float:
+    """Relative KKT residual of ``sol`` for the QP ``(a, c, q, p, lb, ub, unom)``
+    (0 for the exact solution); see :func:`kkt_residuals`."""
+    return float(kkt_residuals(sol.u, sol.eps, sol.lam, a, c, q, p, lb, ub, unom))
+
+
+def kkt_residuals(u, eps, lam, a, c, q, p, lb, ub, unom=None):
+    """Relative KKT residuals of a batch: ``u, a, q, lb, ub, unom`` of shape
+    ``(..., m)``, ``eps, lam, c, p`` of shape ``(...)``.
+
+    The maximum of natural residuals, each divided by the magnitude of the
+    terms it is computed from (so ~1e-16 means exact up to rounding):
+
+    * stationarity with box complementarity ``u - clip(unom + lam a/q, lb, ub)``
+      and ``eps - max(lam, 0)/p``;
+    * the constraint ``g = a.u + eps - c`` through ``min(lam * slope, g)``, which
+      is 0 iff ``lam >= 0``, ``g >= 0`` and ``lam g = 0`` (``slope = sum a^2/q + 1/p``
+      converts ``lam`` into units of ``c``);
+    * primal feasibility of the box and of ``eps >= 0``.
+    """
+    tiny = 1e-300
+    a = np.asarray(a, dtype=float)
+    q, lb, ub = (np.broadcast_to(np.asarray(x, dtype=float), a.shape) for x in (q, lb, ub))
+    un = np.zeros(a.shape) if unom is None else np.broadcast_to(np.asarray(unom, float), a.shape)
+    u = np.asarray(u, dtype=float)
+    eps, lam, c, p = (np.asarray(x, dtype=float) for x in (eps, lam, c, p))
+
+    step = lam[..., None] * a / q
+    scale_u = np.maximum(np.maximum(np.abs(u), np.abs(un)), np.maximum(np.abs(step), tiny))
+    stat_u = np.abs(u - np.clip(un + step, lb, ub)) / scale_u
+    box = np.maximum(np.maximum(lb - u, u - ub), 0.0) / scale_u
+    eps_ref = np.maximum(lam, 0.0) / p
+    scale_e = np.maximum(np.maximum(np.abs(eps), np.abs(eps_ref)), tiny)
+    stat_eps = (np.abs(eps - eps_ref) + np.maximum(-eps, 0.0)) / scale_e
+
+    g = np.sum(a * u, axis=-1) + eps - c
+    lam_c = lam * (np.sum(a * a / q, axis=-1) + 1.0 / p)
+    scale_c = np.maximum.reduce([np.abs(c), np.sum(np.abs(a * u), axis=-1), np.abs(eps),
+                                 np.abs(lam_c), np.full(np.shape(g), tiny)])
+    comp = np.abs(np.minimum(lam_c, g)) / scale_c
+    r = np.maximum(np.maximum(np.max(stat_u, axis=-1), np.max(box, axis=-1)),
+                   np.maximum(stat_eps, comp))
+    return float(r) if np.ndim(r) == 0 else r

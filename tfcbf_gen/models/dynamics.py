@@ -1,0 +1,165 @@
+"""Agent dynamics ``xdot_k = f_k(x_k) + g_k(x_k) u_k`` (the paper's eq. (1) without c_k).
+
+Built-in models:
+
+* ``single_integrator`` (``params = { dim = N }``): ``f = 0``, ``g = I_N``; output ``p`` is
+  the whole state.
+* ``omnidirectional`` (``params = { R, L }``), the three-wheeled robot of the paper's
+  Section IV (Liu et al. 2008): state ``(px, py, theta)``, input the three wheel rates,
+
+      g(x) = Rot_z(theta) (B^T)^{-1} R,   B = [[0, cos(pi/6), -cos(pi/6)],
+                                               [-1, sin(pi/6),  sin(pi/6)],
+                                               [L,  L,          L        ]].
+
+  The rows of ``B`` are orthogonal, ``B B^T = diag(3/2, 3/2, 3 L^2)``, hence
+  ``(B^T)^{-1} = diag(2/3, 2/3, 1/(3 L^2)) B`` exactly (docs/method.md §7.1); that form is used.
+* ``custom``: ``f`` and ``g`` given as expressions over the state names, the spec's
+  constants and the model's ``params``.
+
+The plant-only coupling ``c_k(x)`` (``[coupling]``) is built in :func:`plant_function`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..lang.expr import CasadiBackend, evaluate
+from ..lang.syntax import Expr
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..spec.load import Spec
+
+
+@dataclass(frozen=True)
+class Model:
+    kind: str
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[tuple[str, tuple[int, ...]], ...]  # name -> state indices, sorted by name
+    params: tuple[tuple[str, float], ...] = ()
+    f: tuple[Expr, ...] = ()  # custom models only
+    g: tuple[tuple[Expr, ...], ...] = ()
+    constants: tuple[tuple[str, tuple[float, ...] | float], ...] = ()
+
+    @property
+    def n(self) -> int:
+        return len(self.states)
+
+    @property
+    def m(self) -> int:
+        return len(self.inputs)
+
+    def output_indices(self, name: str) -> tuple[int, ...]:
+        if name == "x":
+            return tuple(range(self.n))
+        return dict(self.outputs)[name]
+
+    def output_sizes(self) -> dict[str, int]:
+        """Output name -> size (0 for a one-component output, which reads as a scalar)."""
+        sizes = {name: (len(idx) if len(idx) > 1 else 0) for name, idx in self.outputs}
+        sizes["x"] = self.n if self.n > 1 else 0
+        return sizes
+
+    def param(self, name: str) -> float:
+        return dict(self.params)[name]
+
+    def dynamics(self, x):
+        """CasADi ``(f, g)`` at the SX state column ``x`` (n x 1): ``f`` is n x 1, ``g`` n x m."""
+        return _DYNAMICS[self.kind](self, x)
+
+
+def dynamics_function(model: Model, name: str = "dyn"):
+    """The CasADi function ``x_k -> (f_k, g_k)`` with dense outputs (g column-major)."""
+    import casadi as ca
+    x = ca.SX.sym("x", model.n)
+    f, g = model.dynamics(x)
+    return ca.Function(name, [x], [ca.densify(f), ca.densify(g)], ["x"], ["f", "g"])
+
+
+def omni_input_matrix(L: float, R: float) -> np.ndarray:
+    """``(B^T)^{-1} R`` of the omnidirectional robot, body frame (theta = 0)."""
+    c, s = math.cos(math.pi / 6), math.sin(math.pi / 6)
+    B = np.array([[0.0, c, -c], [-1.0, s, s], [L, L, L]])
+    return np.diag([2.0 / 3.0, 2.0 / 3.0, 1.0 / (3.0 * L * L)]) @ B * R
+
+
+def _omni(model: Model, x):
+    import casadi as ca
+    M = omni_input_matrix(model.param("L"), model.param("R"))
+    th = x[2]
+    rot = ca.vertcat(ca.horzcat(ca.cos(th), -ca.sin(th), 0),
+                     ca.horzcat(ca.sin(th), ca.cos(th), 0),
+                     ca.horzcat(0, 0, 1))
+    return ca.SX.zeros(3, 1), ca.mtimes(rot, ca.DM(M))
+
+
+def _single_integrator(model: Model, x):
+    import casadi as ca
+    return ca.SX.zeros(model.n, 1), ca.SX.eye(model.n)
+
+
+def _custom(model: Model, x):
+    import casadi as ca
+    backend = CasadiBackend()
+    values = {name: ca.SX(np.asarray(v, dtype=float)) for name, v in model.constants}
+    values.update({name: ca.SX(v) for name, v in model.params})
+    values.update({name: x[i] for i, name in enumerate(model.states)})
+
+    def lookup(node):
+        return values[node.name]
+
+    f = ca.vertcat(*[evaluate(e, backend, lookup) for e in model.f])
+    g = ca.vertcat(*[ca.horzcat(*[evaluate(e, backend, lookup) for e in row]) for row in model.g])
+    return f, g
+
+
+_DYNAMICS = {"omnidirectional": _omni, "single_integrator": _single_integrator, "custom": _custom}
+
+BUILTIN_PARAMS = {"omnidirectional": ("L", "R"), "single_integrator": ("dim",)}
+
+
+def builtin(kind: str, params: dict[str, float]) -> Model:
+    """A built-in model from its (already validated) parameters."""
+    if kind == "omnidirectional":
+        return Model(kind, ("px", "py", "theta"), ("w1", "w2", "w3"),
+                     (("p", (0, 1)), ("theta", (2,))),
+                     tuple(sorted((k, float(v)) for k, v in params.items())))
+    dim = int(params["dim"])
+    return Model(kind, tuple(f"x{i}" for i in range(dim)), tuple(f"u{i}" for i in range(dim)),
+                 (("p", tuple(range(dim))),), (("dim", float(dim)),))
+
+
+def plant_function(spec: "Spec"):
+    """``(x, u) -> xdot`` of the whole team, coupling included (stacked in spec order): the
+    plant of the simulators (Python and the generated ``<name>_plant.c``).  The coupling
+    ``c_k`` of ``[coupling] model = "repulsion"`` acts on the positions ``p``:
+    ``c_k = sum_{j != k} gain (p_k - p_j) exp(-|p_k - p_j|^2 / sigma^2)``; the controllers do
+    not know it."""
+    import casadi as ca
+    xs = [ca.SX.sym(f"x_{a.name}", a.model.n) for a in spec.agents]
+    us = [ca.SX.sym(f"u_{a.name}", a.model.m) for a in spec.agents]
+    rates = []
+    for a, x, u in zip(spec.agents, xs, us):
+        f, g = a.model.dynamics(x)
+        rates.append(f + ca.mtimes(g, u))
+    if spec.coupling.model == "repulsion":
+        c = spec.coupling
+        pos = [ca.vertcat(*[x[i] for i in a.model.output_indices("p")])
+               for a, x in zip(spec.agents, xs)]
+        for k, a in enumerate(spec.agents):
+            push = ca.SX.zeros(pos[k].shape[0], 1)
+            for j in range(len(spec.agents)):
+                if j != k:
+                    d = pos[k] - pos[j]
+                    push += c.gain * d * ca.exp(-ca.sumsqr(d) / (c.sigma * c.sigma))
+            idx = a.model.output_indices("p")
+            extra = ca.SX.zeros(a.model.n, 1)
+            for r, i in enumerate(idx):
+                extra[i] = push[r]
+            rates[k] = rates[k] + extra
+    return ca.Function(f"{spec.name}_plant", [ca.vertcat(*xs), ca.vertcat(*us)],
+                       [ca.densify(ca.vertcat(*rates))], ["x", "u"], ["xdot"])

@@ -1,0 +1,505 @@
+"""Reading and checking a spec file (TOML) into an immutable :class:`Spec`.
+
+Every problem raises :class:`~tfcbf_gen.errors.SpecError` naming the TOML path
+(``agents[1].x0``) and what is wrong.  The format is documented in docs/spec.md (every
+section and key) and by example in ``specs/paper_example.toml``; unknown keys are refused so
+that typos do not pass silently.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import tomllib
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+from ..errors import SpecError
+from ..io.fsio import ReadError, read_bytes
+from ..models.dynamics import Model
+from .model_table import check_full_row_rank, read_model
+from .safety_table import Safety, read_safety
+from .tasks import check_tstar, operator_psis, read_task
+from ..lang.syntax import Task
+from .validate import (C_KEYWORDS, RANGES, bounded, check_keys, choice, identifier, in_range,
+                       number, numbers, positive, string, table)
+
+MAX_FILE_BYTES = 1 << 20
+MAX_PERIODS = 10_000_000  # ~2.8 h of a 1 kHz loop; memory and time grow linearly
+
+
+SPEC_NAME = re.compile(r"[a-z][a-z0-9_]{0,31}")
+
+
+# ---------------------------------------------------------------------------- data model
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """Controller tuning of one agent (``[defaults]``, overridable per agent)."""
+
+    alpha: float = 1.0
+    beta: float = 1.0
+    mu: float = 4.0
+    eta: float = 5.0
+    c_tilde: float = 1.0
+    delta: float | None = None  # None: "auto", estimated by [analysis].delta_method
+    slack_weight: float = 1e6
+    input_weight: tuple[float, ...] | float = 1.0
+    # the per-agent QP constraint (tfcbf_gen.controller): "sampled" (default, one-step
+    # condition of the zero-order-hold loop) or "continuous" (the paper's constraint (CLF))
+    constraint: str = "sampled"
+    sampled_step: float = 0.5  # theta in (0, 1]: fraction of the one-period ascent demanded
+    given: frozenset = frozenset()  # the keys the spec sets (the design step keeps them)
+
+
+@dataclass(frozen=True)
+class BarrierOptions:
+    """Construction choices of Step A (docs/method.md §1.6), overridable per agent."""
+
+    gamma: str = "exponential"  # "exponential" | "linear"
+    init: str = "fixed_time"  # "fixed_time" | "lindemann"
+    gamma_inf_fraction: float = 0.5  # gamma_inf = fraction * r_j
+    gamma0_fraction: float = -1.0  # fixed_time: gamma_0 = fraction * r_j
+    lindemann_margin: float = 0.1  # lindemann: gamma_0 = h(x0) - ln(p)/eta - margin
+    decay_factor: float = 1.05  # exponential: l = factor * (smallest l meeting the deadline)
+    r_des: float | tuple[float, ...] = 0.0  # robustness target at t*, or one per predicate
+    eventually_time: str | float = "mid"  # t* for F and U: "start" | "mid" | "end" | number
+    deactivate_eventually: str = "end"  # "end" (the paper) | "tstar"
+    predicate_form: str = "norm"  # "norm" | "squared"
+    smoothing: float = 1e-9  # norm(e) is built as sqrt(|e|^2 + smoothing)
+    given: frozenset = frozenset()  # the keys the spec sets (the design step keeps them)
+
+
+@dataclass(frozen=True)
+class Analysis:
+    delta_method: str = "trajectory"  # "fixed" | "analytic" | "sampled" | "trajectory"
+    domain_lower: tuple[float, ...] = (-6.0, -6.0)
+    domain_upper: tuple[float, ...] = (6.0, 6.0)
+    samples: int = 4000  # sampled delta: Latin-hypercube samples per agent
+    seed: int = 0
+    k: float = 1.1  # the paper's free constant k_k > 1 (Lemma 1)
+    target_factor: float = 1.1  # exact T is computed for the level target_factor * V*
+    rho_grid: int = 61  # time points of the numerical rho-condition check
+    delta_gradient: str = "full"  # "full" dH/dxbar (the paper) | "neighbours" block only
+
+
+@dataclass(frozen=True)
+class DesignTargets:
+    """``[design]``: targets of the design step (:mod:`tfcbf_gen.design`); None = default."""
+
+    fixed_time: float | None = None  # T_k must not exceed it (default: earliest deadline)
+    residual: float | None = None  # eps_k = target_factor V*_k must not exceed it
+
+
+@dataclass(frozen=True)
+class Coupling:
+    model: str = "none"  # "none" | "repulsion"
+    gain: float = 0.3
+    sigma: float = 0.5
+
+
+@dataclass(frozen=True)
+class Agent:
+    index: int
+    name: str
+    model: Model
+    x0: tuple[float, ...]
+    u_min: tuple[float, ...]  # -inf where unbounded
+    u_max: tuple[float, ...]  # +inf where unbounded
+    task: Task
+    task_text: str
+    tuning: Tuning
+    barrier: BarrierOptions
+    neighbours: tuple[str, ...]  # V_k in spec order (includes the agent itself)
+    safety_kappa: float | None = None  # per-agent override of [safety].kappa
+
+    @property
+    def input_weight(self) -> tuple[float, ...]:
+        w = self.tuning.input_weight
+        return tuple(w) if isinstance(w, tuple) else (float(w),) * self.model.m
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    description: str
+    horizon: float
+    dt: float
+    integrator: str
+    constants: tuple[tuple[str, tuple[float, ...] | float], ...]
+    agents: tuple[Agent, ...]
+    coupling: Coupling
+    analysis: Analysis
+    source: str  # the file's text, for hashing and messages
+    path: str
+    design: DesignTargets = DesignTargets()
+    safety: Safety | None = None
+
+    def agent(self, name: str) -> Agent:
+        for a in self.agents:
+            if a.name == name:
+                return a
+        raise KeyError(name)
+
+    @property
+    def sha256(self) -> str:
+        return hashlib.sha256(self.source.encode()).hexdigest()
+
+    @property
+    def steps(self) -> int:
+        """Number of controller periods in the horizon."""
+        return int(round(self.horizon / self.dt))
+
+
+# ----------------------------------------------------------------------------- utilities
+
+
+# -------------------------------------------------------------------------------- loading
+
+_TUNING_KEYS = {f.name for f in fields(Tuning)} - {"given"}
+_BARRIER_KEYS = {f.name for f in fields(BarrierOptions)} - {"given"}
+# values the design step chooses when a spec leaves them out or writes "auto"
+AUTO_TUNING = ("alpha", "beta", "mu", "eta", "delta")
+AUTO_BARRIER = ("gamma_inf_fraction", "gamma0_fraction", "decay_factor", "r_des")
+_AGENT_KEYS = {"name", "model", "params", "x0", "u_min", "u_max", "task", "states", "inputs",
+               "outputs", "f", "g", "safety_kappa"}
+_TOP_KEYS = {"name", "description", "time", "defaults", "barrier", "analysis", "constants",
+             "agents", "coupling", "design", "safety"}
+
+
+def load_spec(path: str | Path) -> Spec:
+    """Read, parse and check the spec at ``path``."""
+    path = Path(path)
+    try:  # a regular file only, at most MAX_FILE_BYTES read whatever stat says
+        data = read_bytes(path, MAX_FILE_BYTES, "file")
+    except ReadError as exc:
+        raise SpecError("", str(exc)) from None
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]  # a UTF-8 byte-order mark (some Windows editors write one)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError("", f"not UTF-8 text (byte {exc.start})") from None
+    return parse_spec(text, str(path))
+
+
+def parse_spec(text: str, path: str = "<string>") -> Spec:
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SpecError("", f"invalid TOML: {exc}") from None
+    except RecursionError:
+        raise SpecError("", "invalid TOML: nested too deeply") from None
+    check_keys(raw, "", _TOP_KEYS)
+    if "name" not in raw:
+        raise SpecError("name", "missing: every spec needs a name (it becomes the C prefix)")
+    name = string(raw["name"], "name")
+    if not SPEC_NAME.fullmatch(name) or name in C_KEYWORDS:
+        raise SpecError("name", f"{name!r} must match [a-z][a-z0-9_]{{0,31}} and not be a C "
+                                "keyword (it prefixes every generated C symbol and file)")
+    description = string(raw.get("description", ""), "description")
+    horizon, dt, integrator = _time(table(raw.get("time", {}), "time"))
+    constants = _constants(table(raw.get("constants", {}), "constants"))
+    defaults_raw = table(raw.get("defaults", {}), "defaults")
+    check_keys(defaults_raw, "defaults", _TUNING_KEYS)
+    tuning = _tuning(defaults_raw, "defaults", Tuning())
+    barrier_raw = table(raw.get("barrier", {}), "barrier")
+    check_keys(barrier_raw, "barrier", _BARRIER_KEYS)
+    barrier = _barrier(barrier_raw, "barrier", BarrierOptions())
+    analysis = _analysis(table(raw.get("analysis", {}), "analysis"))
+    coupling = _coupling(table(raw.get("coupling", {}), "coupling"))
+    targets = _design(table(raw.get("design", {}), "design"))
+    agents_raw = raw.get("agents")
+    if not isinstance(agents_raw, list) or not agents_raw:
+        raise SpecError("agents", "missing: declare at least one [[agents]] table")
+    agents = _agents(agents_raw, constants, tuning, barrier, horizon)
+    if coupling.model == "repulsion":
+        sizes = {a.model.output_sizes().get("p") for a in agents}
+        if len(sizes) != 1 or None in sizes:
+            raise SpecError("coupling.model", "'repulsion' acts on positions: every agent needs "
+                                              "an output 'p' of the same size")
+    dims = {len(analysis.domain_lower)}
+    for a in agents:
+        if "p" in dict(a.model.outputs) and len(a.model.output_indices("p")) not in dims:
+            raise SpecError("analysis.domain", f"the domain box has {dims.pop()} components but "
+                                               f"agent '{a.name}' has a position p of size "
+                                               f"{len(a.model.output_indices('p'))}")
+    safety = None
+    if "safety" in raw:
+        safety, agents = read_safety(raw["safety"], agents_raw, agents)
+    return Spec(name, description, horizon, dt, integrator, constants, agents, coupling,
+                analysis, text, path, targets, safety)
+
+
+def _design(t: dict) -> DesignTargets:
+    check_keys(t, "design", {"fixed_time", "residual"})
+    values = {}
+    for key in ("fixed_time", "residual"):
+        if key in t and not (isinstance(t[key], str) and choice(t[key], f"design.{key}",
+                                                                  ("auto",))):
+            values[key] = positive(t[key], f"design.{key}")
+    return DesignTargets(**values)
+
+
+def _time(t: dict) -> tuple[float, float, str]:
+    check_keys(t, "time", {"horizon", "dt", "integrator"})
+    for key in ("horizon", "dt"):
+        if key not in t:
+            raise SpecError(f"time.{key}", "missing")
+    horizon = positive(t["horizon"], "time.horizon")
+    dt = positive(t["dt"], "time.dt")
+    if dt > horizon:
+        raise SpecError("time.dt", f"the period {dt} is longer than the horizon {horizon}")
+    steps = horizon / dt
+    if steps > MAX_PERIODS:  # also catches an overflow to inf
+        raise SpecError("time.dt", f"{steps:.3g} periods; the limit is {MAX_PERIODS:,} "
+                                   "(memory and run time grow with it)")
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        raise SpecError("time.dt", f"the horizon {horizon} is not a whole number of periods "
+                                   f"of {dt} s")
+    integrator = choice(t.get("integrator", "rk4"), "time.integrator", ("rk4", "euler"))
+    return horizon, dt, integrator
+
+
+def _constants(c: dict) -> tuple:
+    out = []
+    for key in sorted(c):
+        where = f"constants.{key}"
+        identifier(key, where, "constant name")
+        v = c[key]
+        out.append((key, numbers(v, where) if isinstance(v, list) else number(v, where)))
+        if isinstance(v, list) and not v:
+            raise SpecError(where, "an empty vector")
+    return tuple(out)
+
+
+def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
+    values = {f.name: getattr(base, f.name) for f in fields(Tuning)}
+    given = set(base.given)
+    for key, v in t.items():
+        if key not in _TUNING_KEYS:
+            continue
+        w = f"{where}.{key}"
+        if key in AUTO_TUNING and isinstance(v, str):
+            choice(v, w, ("auto",))
+            values[key] = getattr(Tuning(), key)  # the design step chooses it
+            given.discard(key)
+            continue
+        given.add(key)
+        if key == "mu":
+            x = number(v, w)
+            if not 1 < x <= 100:
+                raise SpecError(w, f"mu must lie in (1, 100] (gamma_2 = 1 - 1/mu > 0; beyond 100 "
+                                   f"both exponents are within 1 % of 1), got {x!r}")
+            values[key] = x
+        elif key in ("alpha", "beta", "eta", "slack_weight"):
+            values[key] = positive(v, w)
+        elif key == "c_tilde":
+            values[key] = positive(v, w, strict=False)
+        elif key == "delta":
+            values[key] = positive(v, w, strict=False)
+        elif key == "constraint":
+            values[key] = choice(v, w, ("sampled", "continuous"))
+        elif key == "sampled_step":
+            x = number(v, w)
+            if not 0 < x <= 1:
+                raise SpecError(w, f"must lie in (0, 1] (the fraction of the largest ascent of "
+                                   f"one period that the constraint may demand), got {x!r}")
+            values[key] = x
+        elif key == "input_weight":
+            if isinstance(v, list):
+                ws = numbers(v, w)
+                for i, x in enumerate(ws):
+                    positive(x, f"{w}[{i}]")
+                values[key] = ws
+            else:
+                values[key] = positive(v, w)
+    _check_ranges(values, t, where)
+    values["given"] = frozenset(given)
+    return Tuning(**values)
+
+
+def _check_ranges(values: dict, t: dict, where: str) -> None:
+    """Every number the table ``t`` gives, a scalar or each entry of a list, within
+    validate.RANGES."""
+    for key, v in values.items():
+        if key in RANGES and key in t:
+            w = f"{where}.{key}"
+            for i, x in enumerate(v if isinstance(v, tuple) else (v,)):
+                if isinstance(x, float):  # not "auto" (None) or a word ("mid")
+                    in_range(x, key, f"{w}[{i}]" if isinstance(v, tuple) else w)
+
+
+def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
+    values = {f.name: getattr(base, f.name) for f in fields(BarrierOptions)}
+    given = set(base.given)
+    choices = {"gamma": ("exponential", "linear"), "init": ("fixed_time", "lindemann"),
+               "deactivate_eventually": ("end", "tstar"), "predicate_form": ("norm", "squared")}
+    for key, v in t.items():
+        if key not in _BARRIER_KEYS:
+            continue
+        w = f"{where}.{key}"
+        if key in AUTO_BARRIER and isinstance(v, str):
+            choice(v, w, ("auto",))
+            values[key] = getattr(BarrierOptions(), key)  # the design step chooses it
+            given.discard(key)
+            continue
+        given.add(key)
+        if key in choices:
+            values[key] = choice(v, w, choices[key])
+        elif key == "eventually_time":
+            values[key] = (choice(v, w, ("start", "mid", "end")) if isinstance(v, str)
+                           else positive(v, w, strict=False))
+        elif key == "gamma_inf_fraction":
+            x = number(v, w)
+            if not 0 < x < 1:
+                raise SpecError(w, f"must lie in (0, 1) so that gamma_inf < r_j keeps C(t) "
+                                   f"non-empty (docs/method.md §1.4 rule 3), got {x!r}")
+            values[key] = x
+        elif key == "gamma0_fraction":
+            x = number(v, w)
+            if x >= 1:
+                raise SpecError(w, f"must be < 1 (gamma_0 < r_j), got {x!r}")
+            values[key] = x
+        elif key == "decay_factor":
+            x = number(v, w)
+            if x < 1:
+                raise SpecError(w, f"must be >= 1 (a smaller decay misses the deadline), got {x!r}")
+            values[key] = x
+        elif key in ("lindemann_margin", "smoothing"):
+            values[key] = positive(v, w, strict=(key == "smoothing"))
+        elif key == "r_des":
+            if isinstance(v, list):
+                values[key] = tuple(positive(x, f"{w}[{i}]", strict=False)
+                                    for i, x in enumerate(numbers(v, w)))
+            else:
+                values[key] = positive(v, w, strict=False)
+    _check_ranges(values, t, where)
+    values["given"] = frozenset(given)
+    return BarrierOptions(**values)
+
+
+def _analysis(t: dict) -> Analysis:
+    check_keys(t, "analysis", {f.name for f in fields(Analysis)} - {"domain_lower",
+                                                                      "domain_upper"} | {"domain"})
+    a = Analysis()
+    values = {f.name: getattr(a, f.name) for f in fields(Analysis)}
+    if "delta_method" in t:
+        values["delta_method"] = choice(t["delta_method"], "analysis.delta_method",
+                                         ("fixed", "analytic", "sampled", "trajectory"))
+    if "delta_gradient" in t:
+        values["delta_gradient"] = choice(t["delta_gradient"], "analysis.delta_gradient",
+                                           ("full", "neighbours"))
+    if "domain" in t:
+        d = table(t["domain"], "analysis.domain")
+        check_keys(d, "analysis.domain", {"lower", "upper"})
+        if "lower" not in d or "upper" not in d:
+            raise SpecError("analysis.domain", "needs both 'lower' and 'upper'")
+        lo = bounded(numbers(d["lower"], "analysis.domain.lower"), "analysis.domain.lower")
+        hi = bounded(numbers(d["upper"], "analysis.domain.upper", len(lo)),
+                     "analysis.domain.upper")
+        for i, (l, h) in enumerate(zip(lo, hi)):
+            if not l < h:
+                raise SpecError(f"analysis.domain.upper[{i}]", f"must exceed lower[{i}] = {l}")
+        values["domain_lower"], values["domain_upper"] = lo, hi
+    # (lowest, highest): sampling and the time grid cost memory and solver time linearly
+    ranges = {"samples": (2, 1_000_000), "seed": (0, 2**63 - 1), "rho_grid": (2, 10_000)}
+    for key, (lo, hi) in ranges.items():
+        if key in t:
+            v = t[key]
+            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+                raise SpecError(f"analysis.{key}", f"expected a whole number from {lo} to "
+                                                   f"{hi:,}, got {v!r}")
+            values[key] = v
+    if "k" in t:
+        x = number(t["k"], "analysis.k")
+        if x <= 1:
+            raise SpecError("analysis.k", f"the paper's k_k must be > 1, got {x!r}")
+        values["k"] = x
+    if "target_factor" in t:
+        x = number(t["target_factor"], "analysis.target_factor")
+        if x <= 1:
+            raise SpecError("analysis.target_factor", f"must be > 1 (V* itself is reached only "
+                                                      f"asymptotically), got {x!r}")
+        values["target_factor"] = x
+    return Analysis(**values)
+
+
+def _coupling(t: dict) -> Coupling:
+    check_keys(t, "coupling", {"model", "gain", "sigma"})
+    model = choice(t.get("model", "none"), "coupling.model", ("none", "repulsion"))
+    gain = in_range(positive(t.get("gain", 0.3), "coupling.gain", strict=False), "gain",
+                    "coupling.gain")
+    sigma = in_range(positive(t.get("sigma", 0.5), "coupling.sigma"), "sigma", "coupling.sigma")
+    return Coupling(model, gain, sigma)
+
+
+def _agents(raw: list, constants, tuning: Tuning, barrier: BarrierOptions,
+            horizon: float) -> tuple[Agent, ...]:
+    names: list[str] = []
+    tables = []
+    const_names = {k for k, _ in constants}
+    for i, a in enumerate(raw):
+        where = f"agents[{i}]"
+        a = table(a, where)
+        check_keys(a, where, _AGENT_KEYS | _TUNING_KEYS | _BARRIER_KEYS)
+        if "name" not in a:
+            raise SpecError(f"{where}.name", "missing")
+        name = identifier(a["name"], f"{where}.name", "agent name")
+        if name in names:
+            raise SpecError(f"{where}.name", f"agent name {name!r} is used twice")
+        if name in const_names:
+            raise SpecError(f"{where}.name", f"{name!r} is also the name of a constant")
+        names.append(name)
+        tables.append(a)
+    built = [read_model(a, f"agents[{i}]", constants) for i, a in enumerate(tables)]
+    outputs = {n: m.output_sizes() for n, m in zip(names, built)}
+    agents = []
+    for i, (a, name, model) in enumerate(zip(tables, names, built)):
+        where = f"agents[{i}]"
+        if "x0" not in a:
+            raise SpecError(f"{where}.x0", "missing: the initial state")
+        x0 = bounded(numbers(a["x0"], f"{where}.x0", model.n), f"{where}.x0")
+        t = _tuning(a, where, tuning)
+        if isinstance(t.input_weight, tuple) and len(t.input_weight) != model.m:
+            raise SpecError(f"{where}.input_weight", f"expected {model.m} weights (one per "
+                                                     f"input), got {len(t.input_weight)}")
+        u_min, u_max = _bounds(a, where, model.m)
+        b = _barrier(a, where, barrier)
+        task, text, deps = read_task(a, where, name, constants, outputs, horizon)
+        if isinstance(b.eventually_time, float):
+            check_tstar(task, b.eventually_time, f"{where}.eventually_time")
+        if isinstance(b.r_des, tuple):
+            count = sum(len(psi) for op in task.operators for psi in operator_psis(op))
+            if len(b.r_des) != count:
+                raise SpecError(f"{where}.r_des", f"expected one desired robustness per "
+                                                  f"predicate of the task ({count}), got "
+                                                  f"{len(b.r_des)}")
+        neighbours = tuple(n for n in names if n in deps or n == name)
+        check_full_row_rank(model, x0, where)
+        agents.append(Agent(i, name, model, x0, u_min, u_max, task, text, t, b, neighbours))
+    return tuple(agents)
+
+
+def _bounds(a: dict, where: str, m: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    def side(key: str) -> tuple[float, ...] | None:
+        if key not in a:
+            return None
+        v = a[key]
+        w = f"{where}.{key}"
+        return numbers(v, w, m) if isinstance(v, list) else (number(v, w),) * m
+
+    lo, hi = side("u_min"), side("u_max")
+    if hi is not None and lo is None and not isinstance(a["u_max"], list):
+        if hi[0] <= 0:
+            raise SpecError(f"{where}.u_max", f"a scalar u_max bounds |u_i| and must be > 0, "
+                                              f"got {hi[0]!r}")
+        lo = tuple(-x for x in hi)
+    hi = bounded(hi, f"{where}.u_max") if hi else (math.inf,) * m
+    lo = bounded(lo, f"{where}.u_min") if lo else (-math.inf,) * m
+    for i, (l, h) in enumerate(zip(lo, hi)):
+        if l > h:
+            raise SpecError(f"{where}.u_max", f"u_max[{i}] = {h} is below u_min[{i}] = {l}")
+    return lo, hi

@@ -1,0 +1,137 @@
+"""The model part of an ``[[agents]]`` table: built-in models and custom ``f``/``g``."""
+
+from __future__ import annotations
+
+import re
+from typing import Any
+
+import numpy as np
+
+from ..models import dynamics as models
+from ..errors import SpecError
+from ..lang.expr import Scope, analyse
+from ..models.dynamics import Model
+from ..lang.parser import parse_expr
+from .validate import check_keys, choice, identifier, number, positive, string, table
+
+
+def read_model(a: dict, where: str, constants) -> Model:
+    kind = choice(a.get("model", ""), f"{where}.model",
+                   ("omnidirectional", "single_integrator", "custom"))
+    params = table(a.get("params", {}), f"{where}.params")
+    if kind != "custom":
+        for key in ("states", "inputs", "outputs", "f", "g"):
+            if key in a:
+                raise SpecError(f"{where}.{key}", f"only a 'custom' model takes '{key}'")
+        return _builtin(kind, params, f"{where}.params")
+    return _custom_model(a, where, params, constants)
+
+
+def _builtin(kind: str, params: dict, where: str) -> Model:
+    expected = models.BUILTIN_PARAMS[kind]
+    check_keys(params, where, set(expected))
+    values = {}
+    for key in expected:
+        if key not in params:
+            raise SpecError(f"{where}.{key}", f"missing: the {kind} model needs "
+                                              f"{', '.join(expected)}")
+        values[key] = positive(params[key], f"{where}.{key}")
+    if kind == "single_integrator":
+        dim = params["dim"]
+        if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= 64:
+            raise SpecError(f"{where}.dim", f"expected a whole number from 1 to 64, got {dim!r}")
+    return models.builtin(kind, values)
+
+
+def _name_list(v: Any, where: str, what: str) -> tuple[str, ...]:
+    if not isinstance(v, list) or not v:
+        raise SpecError(where, f"expected a non-empty list of {what} names")
+    out = tuple(identifier(s, f"{where}[{i}]", f"{what} name") for i, s in enumerate(v))
+    if len(set(out)) != len(out):
+        raise SpecError(where, f"{what} names must be distinct")
+    return out
+
+
+def _custom_model(a: dict, where: str, params: dict, constants) -> Model:
+    for key in ("states", "inputs", "f", "g"):
+        if key not in a:
+            raise SpecError(f"{where}.{key}", "missing: a custom model needs states, inputs, f, g")
+    states = _name_list(a["states"], f"{where}.states", "state")
+    inputs = _name_list(a["inputs"], f"{where}.inputs", "input")
+    if set(states) & set(inputs):
+        raise SpecError(f"{where}.inputs", "a name is both a state and an input")
+    pvals = tuple(sorted((identifier(k, f"{where}.params.{k}", "parameter name"),
+                          number(v, f"{where}.params.{k}")) for k, v in params.items()))
+    outputs_raw = table(a.get("outputs", {}), f"{where}.outputs")
+    outputs = []
+    for key in sorted(outputs_raw):
+        w = f"{where}.outputs.{key}"
+        identifier(key, w, "output name")
+        if key == "x":
+            raise SpecError(w, "'x' is the whole state; choose another output name")
+        v = outputs_raw[key]
+        comps = [v] if isinstance(v, str) else v
+        if not isinstance(comps, list) or not comps:
+            raise SpecError(w, "expected a state name or a list of state names")
+        idx = []
+        for j, s in enumerate(comps):
+            if s not in states:
+                raise SpecError(f"{w}[{j}]", f"{s!r} is not a state of this model "
+                                             f"(states: {', '.join(states)})")
+            idx.append(states.index(s))
+        outputs.append((key, tuple(idx)))
+    n, m = len(states), len(inputs)
+    scope_consts = {k: np.asarray(v, dtype=float) for k, v in constants}
+    scope_consts.update({k: np.asarray(v) for k, v in pvals})
+
+    def expression(text: Any, w: str):
+        s = string(text, w)
+        node = parse_expr(s, w)
+        scope = Scope(w, s, constants=scope_consts, variables={x: 0 for x in states})
+        try:
+            info = analyse(node, scope)
+        except SpecError as exc:
+            for u in inputs:
+                if re.search(rf"\b{re.escape(u)}\b", s):
+                    raise SpecError(w, f"'{u}' is an input: the model is control-affine, inputs "
+                                       "enter only through g") from None
+            raise exc
+        if info.shape != 0:
+            raise SpecError(w, "each entry of f and g must be a scalar expression")
+        return node
+
+    f_raw = a["f"]
+    if not isinstance(f_raw, list) or len(f_raw) != n:
+        raise SpecError(f"{where}.f", f"expected a list of {n} expressions (one per state)")
+    f = tuple(expression(e, f"{where}.f[{i}]") for i, e in enumerate(f_raw))
+    g_raw = a["g"]
+    if not isinstance(g_raw, list) or len(g_raw) != n:
+        raise SpecError(f"{where}.g", f"expected {n} rows (one per state) of {m} expressions")
+    g = []
+    for i, row in enumerate(g_raw):
+        if not isinstance(row, list) or len(row) != m:
+            raise SpecError(f"{where}.g[{i}]", f"expected a row of {m} expressions (one per input)")
+        g.append(tuple(expression(e, f"{where}.g[{i}][{j}]") for j, e in enumerate(row)))
+    return Model("custom", states, inputs, tuple(outputs), pvals, f, tuple(g), tuple(constants))
+
+
+def check_full_row_rank(model: Model, x0, where: str) -> None:
+    """The paper's Assumption 4: g_k has full row rank, at x0 and on random states."""
+    if model.kind != "custom":
+        return  # built-ins: g is invertible (omni: det != 0 for R, L > 0) or the identity
+    import casadi as ca
+    x = ca.SX.sym("x", model.n)
+    f, g = model.dynamics(x)
+    fn = ca.Function("g", [x], [g])
+    rng = np.random.default_rng(0)
+    points = [np.asarray(x0)] + [np.asarray(x0) + rng.normal(scale=1.0, size=model.n)
+                                 for _ in range(16)]
+    for p in points:
+        G = np.asarray(fn(p), dtype=float).reshape(model.n, model.m)
+        if not np.all(np.isfinite(G)):
+            raise SpecError(f"{where}.g", f"g is not finite at x = {p.tolist()}")
+        if np.linalg.matrix_rank(G) < model.n:
+            at = "x0" if p is points[0] else f"x = {np.round(p, 3).tolist()}"
+            raise SpecError(f"{where}.g", f"g does not have full row rank at {at} (the paper's "
+                                          f"Assumption 4: dH/dx g = 0 only where dH/dx = 0); "
+                                          f"it needs at least as many inputs as states")

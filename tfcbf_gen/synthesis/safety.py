@@ -1,0 +1,135 @@
+r"""Safety CBFs: hard rows of the per-agent QP that keep agents apart and off obstacles.
+
+For agent ``k`` with position ``p_k`` (its output ``p``), ``[safety]`` gives the functions
+
+    pair (k, j), j != k:   h_kj(x) = |p_k - p_j|^2 - d^2            (d = min_distance)
+    obstacle o:            h_ko(x) = |p_k - c_o|^2 - r_o^2,
+
+built symbolically in CasADi with ``dh/dx_k`` and ``dh/dt`` (zero for these static sets,
+kept for moving ones), so the C evaluates exactly what Python does.  The squared form is
+smooth everywhere and its gradient ``2 (p_k - p_j)`` has length ``2 d`` on the boundary.
+
+Each function gives the hard row (a CBF condition ``dh/dt >= -kappa h``, Ames et al.)
+
+    a_r = dh_r/dx_k g_k,   c_r = -s_r kappa_k h_r - dh_r/dt - dh_r/dx_k f_k,
+    a_r . u_k >= c_r,
+
+with ``s_r = 1`` for an obstacle and ``s_r = 1/2`` for a pair: *reciprocal* sharing.  Agent
+``k`` only asks of its own motion ``dh/dx_k xdot_k >= -(kappa_k/2) h``; agent ``j`` runs the
+same rule on its side, and the two add up to ``dh/dt >= -((kappa_k + kappa_j)/2) h``, so
+``h`` stays >= 0 when both rows hold (both agents feasible), with no message beyond the
+states.  Each agent accounts for its own drift ``f_k``; the plant-only coupling of
+``[coupling]`` is unknown to the controllers, so with ``coupling.model != "none"`` nothing
+is guaranteed (``bounds`` says so).
+
+Sampling (ZOH, period dt).  For single integrators ``h`` along a held input is the convex
+quadratic ``h(tau) = h + tau hdot + tau^2 |u_k - u_j|^2 >= h (1 - kappa tau)``, so
+``kappa dt <= 1`` keeps ``h >= 0`` between samples too.  For other models (the
+omnidirectional robot's velocity turns with theta over the period) the bound holds up to
+``O(dt^2)``; the tests measure it.
+
+Sensing neighbourhood: every agent reads every agent's state (all pairs are checked; the
+states enter ``xbar_k`` like the task neighbours).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .barrier import AgentBarrier, stacked_symbols
+from .fastfn import Evaluator
+from ..spec.load import Spec
+
+
+@dataclass(frozen=True)
+class SafetyRows:
+    """The hard rows of one agent: what each constrains, its share, its CasADi function."""
+
+    labels: tuple[str, ...]  # "pair r1-r2" / "obstacle 0"
+    gains: tuple[float, ...]  # s_r kappa_k
+    function: ca.Function  # (xbar, t) -> (h [R], dh_dx [R x n] column-major, dh_dt [R])
+
+    @property
+    def count(self) -> int:
+        return len(self.labels)
+
+
+def build_rows(spec: Spec, ab: AgentBarrier) -> SafetyRows | None:
+    """Agent ``ab.agent``'s safety rows over its ``xbar`` (``ab.neighbours``)."""
+    s = spec.safety
+    if s is None:
+        return None
+    agent = ab.agent
+    kappa = agent.safety_kappa if agent.safety_kappa is not None else s.kappa
+    xs, offsets, _ = stacked_symbols(spec, ab.neighbours)
+
+    def pos(name):
+        off = offsets[ab.neighbours.index(name)]
+        idx = spec.agent(name).model.output_indices("p")
+        return ca.vertcat(*[xs[off + i] for i in idx])
+
+    pk = pos(agent.name)
+    hs, labels, gains = [], [], []
+    if s.min_distance > 0:
+        for other in ab.neighbours:
+            if other != agent.name:
+                hs.append(ca.sumsqr(pk - pos(other)) - s.min_distance ** 2)
+                labels.append(f"pair {agent.name}-{other}")
+                gains.append(0.5 * kappa)
+    for i, o in enumerate(s.obstacles):
+        hs.append(ca.sumsqr(pk - ca.DM(list(o.center))) - o.radius ** 2)
+        labels.append(f"obstacle {i}")
+        gains.append(kappa)
+    if not hs:
+        return None
+    t = ca.SX.sym("t")
+    h = ca.vertcat(*hs)
+    own = xs[ab.own.start:ab.own.stop]
+    fn = ca.Function(f"{spec.name}_{agent.name}_safety_rows", [xs, t],
+                     [ca.densify(h), ca.densify(ca.jacobian(h, own)),
+                      ca.densify(ca.jacobian(h, t))],
+                     ["xbar", "t"], ["h", "dh_dx", "dh_dt"])
+    return SafetyRows(tuple(labels), tuple(gains), fn)
+
+
+class RowEvaluator:
+    """Python twin of ``tfcbf_safety_rows`` (runtime/tfcbf_safety.c): the rows (A_r, c_r)
+    from h, dh/dx_k, dh/dt and f_k, g_k, in the C's operation order."""
+
+    def __init__(self, rows: SafetyRows, n: int, m: int):
+        self.rows, self.n, self.m = rows, n, m
+        self._fn = Evaluator(rows.function)
+
+    def __call__(self, xbar, t, f, g):
+        h_, dh_, dt_ = self._fn(xbar, t)
+        h, dh, dt = h_.tolist(), dh_.tolist(), dt_.tolist()
+        R, n, m = self.rows.count, self.n, self.m
+        A, c = [], []
+        for r in range(R):
+            for i in range(m):
+                s = 0.0
+                for l in range(n):
+                    s += dh[l * R + r] * g[i * n + l]
+                A.append(s)
+            lf = 0.0
+            for l in range(n):
+                lf += dh[l * R + r] * f[l]
+            c.append(-self.rows.gains[r] * h[r] - dt[r] - lf)
+        return A, c, h
+
+
+def min_separation(spec: Spec, positions: dict[str, np.ndarray]) -> tuple[float, float]:
+    """(min pairwise distance, min obstacle clearance |p - c| - radius) over samples."""
+    names = list(positions)
+    sep, clear = np.inf, np.inf
+    for i in range(len(names)):
+        for j in range(i + 1, len(names)):
+            d = np.linalg.norm(positions[names[i]] - positions[names[j]], axis=1)
+            sep = min(sep, float(d.min()))
+        for o in (spec.safety.obstacles if spec.safety else ()):
+            d = np.linalg.norm(positions[names[i]] - np.asarray(o.center), axis=1) - o.radius
+            clear = min(clear, float(d.min()))
+    return sep, clear
