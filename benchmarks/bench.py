@@ -40,6 +40,9 @@ from tfcbf_gen.codegen import generate as codegen
 from tfcbf_gen.control import sim  # noqa: E402
 from tfcbf_gen.control.controller import Controller  # noqa: E402
 from tfcbf_gen.control.qp import OsqpQP, QPError, solve_tiny  # noqa: E402
+from tfcbf_gen.harness.folder import controller_files
+from tfcbf_gen.io.folders import write_folder
+from tfcbf_gen.io.folders import diff_folder
 
 HERE = ROOT / "benchmarks"
 CSRC = HERE / "c"
@@ -57,7 +60,7 @@ PROFILES = {
     "quick": dict(py_runs=1, c_runs=3, c_batches=30, py_passes=1, osqp_batches=5),
 }
 
-# OSQP settings.  Python: tfcbf_gen.qp.OsqpQP's defaults (the reference the tool uses).
+# OSQP settings.  Python: tfcbf_gen.control.qp.OsqpQP's defaults (the reference the tool uses).
 # Embedded: codegen cannot polish (polishing is compiled out of the embedded build), so the
 # "tight" build has the Python tolerances without polishing, the "loose" one OSQP-typical
 # embedded settings.  Every other setting is OSQP's default (adaptive rho every 50
@@ -272,10 +275,10 @@ def time_python_qp(data, passes: int) -> dict:
 def build_step_bench(design, deltas_est) -> tuple[Path, Path, bool]:
     """Generate the controller folder (benchmarks/build/gen/<name>) and build bench_step."""
     name = design.spec.name
-    files = codegen.generate_files(design, deltas_est)
+    files = controller_files(design, deltas_est)
     gen = BUILD / "gen" / name
-    codegen.write_folder(files, gen)
-    same = CHECKED_IN.is_dir() and not codegen.diff_folder(files, CHECKED_IN)
+    write_folder(files, gen)
+    same = CHECKED_IN.is_dir() and not diff_folder(files, CHECKED_IN)
     exe = BUILD / "bench_step"
     srcs = [gen / f"{name}.c", gen / f"{name}_fns.c", gen / f"{name}_team.c",
             gen / f"{name}_plant.c", gen / "tfcbf_step.c", gen / "tfcbf_qp.c",
@@ -404,10 +407,11 @@ def team_spec(agents: int = 100, conjuncts: int = 10) -> str:
 
 def design_costs(runs: int, team: int = 100) -> dict[str, float]:
     """Section 6: wall time of ``build`` with the design step (tfcbf_gen.build) against the
-    fixed rules alone (barrier.build, the baseline, same run), for the paper example as
+    fixed rules alone (tfcbf_gen.build with policy = "fixed", the baseline, same run), for the paper example as
     written (every value given), the paper example with default tuning, and 100 agents x 10
     conjuncts with default tuning (``team`` agents; the quick profile uses 10)."""
-    from tfcbf_gen.synthesis import barrier
+    from functools import partial
+
     from tfcbf_gen.spec.load import load_spec, parse_spec
     specs = {"paper": load_spec(SPEC),
              "paper_default": load_spec(ROOT / "tests" / "specs" / "design_paper_default.toml"),
@@ -415,7 +419,7 @@ def design_costs(runs: int, team: int = 100) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, spec in specs.items():
         n = 1 if key.startswith("team") else runs
-        for label, fn in (("fixed", barrier.build), ("design", api.build)):
+        for label, fn in (("fixed", partial(api.build, policy="fixed")), ("design", api.build)):
             secs = []
             for _ in range(n):
                 t0 = time.perf_counter()
@@ -432,7 +436,7 @@ def design_costs(runs: int, team: int = 100) -> dict[str, float]:
 
 def design_rows(M: dict) -> list[str]:
     rows = ["", "6. build (Steps A-C) with the design step vs the fixed rules alone "
-                "(tfcbf_gen.build vs barrier.build, median wall time)"]
+                "(policy 'auto' vs 'fixed', median wall time)"]
     for key, what in (("paper", "paper example as written (every value given)"),
                       ("paper_default", "paper example, default tuning"),
                       ("team", f"{M.get('build_team_agents', 0):.0f} agents x 10 conjuncts, "

@@ -34,6 +34,8 @@ import qpn_family  # noqa: E402
 from tfcbf_gen import api
 from tfcbf_gen.codegen import generate as codegen  # noqa: E402
 from tfcbf_gen.control import safety_step  # noqa: E402
+from tfcbf_gen.harness.folder import controller_files
+from tfcbf_gen.io.folders import write_folder
 
 SPECS = [ROOT / "tests" / "specs" / "safety_swap.toml",
          ROOT / "tests" / "specs" / "safety_swap_omni.toml"]
@@ -253,7 +255,7 @@ def step_cost(out: Path, batches: int) -> list[dict]:
         inputs = out / f"step_{r}.bin"
         write_inputs(inputs, recs, idx)
         gen = out / f"gen_{r}" / spec.name
-        codegen.write_folder(codegen.generate_files(design, delta), gen)
+        write_folder(controller_files(design, delta), gen)
         name = spec.name
         srcs = [gen / f"{name}.c", gen / f"{name}_fns.c", gen / f"{name}_team.c",
                 gen / f"{name}_plant.c", gen / "tfcbf_step.c", gen / "tfcbf_qp.c",

@@ -5,7 +5,7 @@
     python3 experiments/sampled_designs.py --quick    # the test specs only
     python3 experiments/sampled_designs.py formation  # the specs whose name contains this
 
-Designs (tfcbf_gen.controller has the maths of the first two):
+Designs (tfcbf_gen.control.controller has the maths of the first two):
 
 * ``continuous``: the paper's constraint (CLF) imposed at the samples (spec option
   ``constraint = "continuous"``).
@@ -18,7 +18,7 @@ Designs (tfcbf_gen.controller has the maths of the first two):
   ``r/(1+r) u_prev`` with weights ``(1+r) q``; r = 10), which adds a state to the step.
 
 Per (spec, dt) delta is resolved once with the default pipeline and shared by the designs.
-Columns: worst agent's alternation fraction and longest run (tfcbf_gen.chatter), max |du|
+Columns: worst agent's alternation fraction and longest run (tfcbf_gen.control.chatter), max |du|
 after the first 10 % of the horizon, the smallest task robustness over the agents, the
 smallest min H after the exact fixed time T of `bounds`, and the largest slack.
 """
@@ -39,7 +39,7 @@ sys.path.insert(0, str(ROOT))
 from tfcbf_gen.design import analysis
 from tfcbf_gen import api
 from tfcbf_gen.control import sim  # noqa: E402
-from tfcbf_gen.synthesis.barrier import build  # noqa: E402
+from tfcbf_gen.api import build  # noqa: E402
 from tfcbf_gen.control.chatter import team_chatter  # noqa: E402
 from tfcbf_gen.control.controller import Controller  # noqa: E402
 from tfcbf_gen.synthesis.fastfn import Evaluator  # noqa: E402
@@ -105,7 +105,7 @@ def _continuous(spec):
 def run(spec, design_name, delta):
     if design_name == "continuous":
         spec = _continuous(spec)
-    design = build(spec)
+    design = build(spec, policy="fixed")
     cls = {"directional": Directional, "previous": Previous}.get(design_name)
     if cls is None:
         return design, sim.simulate(design, delta)
@@ -150,7 +150,7 @@ def main(argv):
     for path in specs:
         for dt in RATES:
             spec = dataclasses.replace(load_spec(path), dt=dt)
-            delta = {k: v.value for k, v in api.deltas(build(spec)).items()}
+            delta = {k: v.value for k, v in api.deltas(build(spec, policy="fixed")).items()}
             for name in ("continuous", "previous", "directional", "sampled"):
                 print(row(path, dt, name, delta), flush=True)
 

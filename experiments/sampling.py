@@ -19,9 +19,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from tfcbf_gen.design import analysis  # noqa: E402
-from tfcbf_gen.synthesis.barrier import build  # noqa: E402
+from tfcbf_gen.api import build  # noqa: E402
 from tfcbf_gen.control.sim import simulate  # noqa: E402
 from tfcbf_gen.spec.load import load_spec  # noqa: E402
+from tfcbf_gen.control import closed_loop
 
 print("| spec | dt | max input jump after 20 s (r1 / r2 / r3) | min H after 5 s | "
       "OSQP vs exact, max dx |")
@@ -29,8 +30,8 @@ print("|---|---|---|---|---|")
 for name in ("paper_example", "paper_example_04"):
     for dt in (0.01, 0.005, 0.002):
         spec = dataclasses.replace(load_spec(ROOT / "specs" / f"{name}.toml"), dt=dt)
-        design = build(spec)
-        est, exact, _ = analysis.delta_trajectory(design)
+        design = build(spec, policy="fixed")
+        est, exact, _ = closed_loop.delta_trajectory(design)
         delta = {k: v.value for k, v in est.items()}
         osqp = simulate(design, delta, "osqp")
         late = exact.t > 20

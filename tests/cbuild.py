@@ -120,7 +120,7 @@ def runtime_sources(*names: str) -> list[Path]:
 
 # ------------------------------------------------------------------ generated folders
 
-# Flags of the generated folders (tfcbf_gen.buildflags, rendered into their build files),
+# Flags of the generated folders (tfcbf_gen.codegen.buildflags, rendered into their build files),
 # plus -Werror.
 STRICT_FLAGS = [*buildflags.STRICT, "-Werror"]
 CASADI_FLAGS = [*buildflags.CASADI, "-Werror"]

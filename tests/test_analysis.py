@@ -1,4 +1,4 @@
-"""tfcbf_gen.analysis: delta estimates, round_up, fixed-time bounds, rho and non-emptiness.
+"""tfcbf_gen.design.analysis: delta estimates, round_up, fixed-time bounds, rho and non-emptiness.
 
 Expected values are derived independently: gradient norms of the predicates by hand
 (sqrt(2) for ||p_i - p_j + c||, 1 for ||p_i - c||, |w| for w . x <= c), a reference
@@ -20,13 +20,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tfcbf_gen.design import analysis
-from tfcbf_gen.design.analysis import (delta_analytic, delta_sampled, delta_trajectory,
-                                       fixed_time_bounds, nonempty, resolve_deltas,
-                                       rho_condition, round_up)
-from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.control.closed_loop import delta_trajectory, resolve_deltas
+from tfcbf_gen.design.analysis import (delta_analytic, delta_sampled, fixed_time_bounds,
+                                       nonempty, rho_condition, round_up)
+from builds import build_fixed
 from tfcbf_gen.control.chatter import team_chatter
 from tfcbf_gen.control.sim import simulate
 from tfcbf_gen.spec.load import load_spec, parse_spec
+from tfcbf_gen.control import closed_loop
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "specs" / "paper_example.toml"
@@ -70,7 +71,7 @@ task = "{task_b}"
 
 
 def design(*args, **kw):
-    return build(parse_spec(spec_text(*args, **kw)))
+    return build_fixed(parse_spec(spec_text(*args, **kw)))
 
 
 def ref_round_up(x: float, digits: int = 4) -> float:
@@ -118,7 +119,7 @@ def test_round_up_leaves_non_positive_and_non_finite_alone():
 
 def test_analytic_delta_pairwise_norms_is_sqrt2_ctilde():
     """d/dxbar (c - ||p_a - p_b + g||) = (u, -u) with |u| = 1: norm sqrt(2)."""
-    d = build(load_spec(PAPER))  # every agent has pairwise terms
+    d = build_fixed(load_spec(PAPER))  # every agent has pairwise terms
     for ab in d.agents:
         assert delta_analytic(d, ab).value == 1.415
     for ct in (1.0, 0.7, 2.5):
@@ -166,7 +167,7 @@ def test_analytic_delta_is_unavailable_for_squared_predicates():
 
 @pytest.mark.parametrize("path", [PAPER, "small"])
 def test_sampled_delta_is_below_the_analytic_bound(path):
-    d = build(load_spec(path)) if path != "small" else design(
+    d = build_fixed(load_spec(path)) if path != "small" else design(
         "G[1,5](norm(a.p - b.p) <= 2) & F[2,5](norm(a.p - [1, 1]) <= 1)")
     for ab in d.agents:
         s, a = delta_sampled(d, ab).value, delta_analytic(d, ab).value
@@ -232,7 +233,7 @@ def test_trajectory_delta_neighbour_block_fixed_point():
 @pytest.mark.slow
 def test_trajectory_delta_is_a_fixed_point_paper():
     t0 = time.perf_counter()
-    d = build(load_spec(PAPER))
+    d = build_fixed(load_spec(PAPER))
     est, _ = _fixed_point(d)
     for e in est.values():  # between the neighbour-block bound 1 and the full bound sqrt 2
         assert 0.9 <= e.value <= 1.415
@@ -241,14 +242,14 @@ def test_trajectory_delta_is_a_fixed_point_paper():
 
 def test_resolve_deltas_methods():
     text = spec_text("G[1,5](norm(a.p - b.p) <= 2)", method="analytic")
-    d = build(parse_spec(text))
+    d = build_fixed(parse_spec(text))
     out = resolve_deltas(d)
     assert {k: v.value for k, v in out.items()} == {"a": 1.415, "b": 1.0}
-    d = build(parse_spec(spec_text("G[1,5](norm(a.p - b.p) <= 2)", method="analytic",
+    d = build_fixed(parse_spec(spec_text("G[1,5](norm(a.p - b.p) <= 2)", method="analytic",
                                    form="squared")))
     with pytest.raises(Exception, match="sampled"):
         resolve_deltas(d)
-    d = build(parse_spec(spec_text("G[1,5](norm(a.p - b.p) <= 2)", method="analytic",
+    d = build_fixed(parse_spec(spec_text("G[1,5](norm(a.p - b.p) <= 2)", method="analytic",
                                    extra_defaults="delta = 0.25")))
     assert {k: (v.method, v.value) for k, v in resolve_deltas(d).items()} == {
         "a": ("fixed", 0.25), "b": ("fixed", 0.25)}
@@ -261,7 +262,7 @@ def test_fixed_time_bounds_paper_case_alpha_beta_1():
     """delta = 0.9741 < 2 sqrt(ab) = 2: eps_max = delta / (2 sqrt(ab)) = 0.48705 and
     T = mu/(a1 k1) (pi/2 - atan k2), k1 = sqrt((4 a1 a2 - a3^2)/(4 a1^2)),
     k2 = -a3/sqrt(4 a1 a2 - a3^2) (Lemma 1, third branch)."""
-    d = build(load_spec(PAPER))
+    d = build_fixed(load_spec(PAPER))
     delta, mu = 0.9741, 4.0
     k1 = math.sqrt((4 - delta**2) / 4)
     k2 = -delta / math.sqrt(4 - delta**2)
@@ -280,7 +281,7 @@ def test_fixed_time_bounds_paper_case_alpha_beta_1():
 def test_fixed_time_bounds_paper_case_alpha_beta_04():
     """delta = 0.9713 > 2 sqrt(ab) = 0.8: eps_max = r2^mu, r2 the larger root of
     0.4 s^2 - 0.9713 s + 0.4 (Proposition 1), = 13.106; V* = 1.2127 (docs/method.md §5.1)."""
-    d = build(load_spec(PAPER_04))
+    d = build_fixed(load_spec(PAPER_04))
     delta, mu = 0.9713, 4.0
     r2 = (delta + math.sqrt(delta**2 - 4 * 0.4 * 0.4)) / (2 * 0.4)
     for ab in d.agents:
@@ -314,7 +315,7 @@ def _check_exact(b, alpha, beta, mu, delta, factor):
 
 
 def test_rho_condition_passes_for_the_paper_example():
-    d = build(load_spec(PAPER))
+    d = build_fixed(load_spec(PAPER))
     for ab in d.agents:
         c = rho_condition(d, ab)
         assert c.passed and c.margin > 0, (ab.agent.name, c)
@@ -341,7 +342,7 @@ def test_rho_condition_fails_for_tiny_gains_and_a_fast_gamma():
 
 
 def test_nonempty_passes_for_the_paper_example():
-    d = build(load_spec(PAPER))
+    d = build_fixed(load_spec(PAPER))
     for ab in d.agents:
         c = nonempty(d, ab)
         assert c.passed and c.margin > 0, (ab.agent.name, c)
@@ -385,8 +386,8 @@ def test_rho_condition_with_delta_predicts_the_oscillating_agents():
     the oscillation.  With alpha = beta = 1 every agent passes."""
     for path, expected in ((PAPER, {"r1": True, "r2": True, "r3": True}),
                            (PAPER_04, {"r1": False, "r2": False, "r3": True})):
-        d = build(load_spec(path))
-        deltas = analysis.resolve_deltas(d)
+        d = build_fixed(load_spec(path))
+        deltas = closed_loop.resolve_deltas(d)
         for ab in d.agents:
             tops = analysis.barrier_tops(d, ab)
             plain = analysis.rho_condition(d, ab, tops=tops)
@@ -399,7 +400,7 @@ def test_rho_condition_with_delta_predicts_the_oscillating_agents():
             ct = dataclasses.replace(spec, agents=tuple(dataclasses.replace(
                 a, tuning=dataclasses.replace(a.tuning, constraint="continuous"))
                 for a in spec.agents))
-            traj = simulate(build(ct), {k: v.value for k, v in deltas.items()})
+            traj = simulate(build_fixed(ct), {k: v.value for k, v in deltas.items()})
             late = traj.t > 30
             jumps = {n: float(np.max(np.abs(np.diff(traj.u[n][late], axis=0))))
                      for n in traj.u}

@@ -1,4 +1,4 @@
-"""Barrier synthesis and fixed-time analysis: Steps A-C of tfcbf_gen.barrier.
+"""Barrier synthesis and fixed-time analysis: Steps A-C of tfcbf_gen.synthesis.barrier.
 
 Reference values are derived here, not read back from the code under test:
 
@@ -21,7 +21,7 @@ import pytest
 from scipy.special import logsumexp
 
 from tfcbf_gen import api
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.spec.load import load_spec, parse_spec
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -79,7 +79,7 @@ task = "F[1,5](norm(b.p - [-1, 0]) <= 1) & G[0,10](b.p[1] <= 3)"
 
 
 def small(**kw):
-    return build(parse_spec(small_text(**kw)))
+    return build_fixed(parse_spec(small_text(**kw)))
 
 
 def _nrm(e, form):
@@ -125,7 +125,7 @@ def paper_h(agent: str, xbar: np.ndarray, form: str = "norm") -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def paper():
-    return build(load_spec(PAPER))
+    return build_fixed(load_spec(PAPER))
 
 
 # --------------------------------------------------------------------------- helpers
@@ -185,7 +185,7 @@ def close(fd, ad, what):
 
 def designs():
     """(label, design, horizon) of the paper example and the small variants."""
-    out = [("paper", build(load_spec(PAPER)), 90.0)]
+    out = [("paper", build_fixed(load_spec(PAPER)), 90.0)]
     for gamma in ("exponential", "linear"):
         for form in ("squared", "norm"):
             out.append((f"small-{gamma}-{form}", small(gamma=gamma, form=form), 10.0))
@@ -416,7 +416,7 @@ task = "F[1,5](norm(b.p - [-1, 0]) <= 1) & F[2,6](norm(b.p - a.p) <= 3)"
 
 
 def _lind(init, xa, xb):
-    return build(parse_spec(LINDEMANN.format(init=init, xa=xa, xb=xb)))
+    return build_fixed(parse_spec(LINDEMANN.format(init=init, xa=xa, xb=xb)))
 
 
 def test_lindemann_mode_depends_on_x0_and_starts_inside():
@@ -471,7 +471,7 @@ task = "{tb}"
 
 
 def _shared(ta, tb):
-    return build(parse_spec(SHARED.format(ta=ta, tb=tb)))
+    return build_fixed(parse_spec(SHARED.format(ta=ta, tb=tb)))
 
 
 def test_shared_eventually_gets_one_t_star():
@@ -494,7 +494,7 @@ def test_shared_eventually_gets_one_t_star():
 def test_until_is_lowered_to_always_and_eventually_deactivated_at_t_star():
     text = SHARED.format(ta="(norm(a.p) <= 5) U[4,6] (norm(a.p - [1, 1]) <= 1 & a.p[1] >= -2)",
                          tb="F[1,5](norm(b.p - [-1, 0]) <= 1)")
-    d = build(parse_spec(text))
+    d = build_fixed(parse_spec(text))
     ab = d.agent("a")
     left = [t for t in ab.terms if t.term.role == "U:left"]
     right = [t for t in ab.terms if t.term.role == "U:right"]
@@ -532,5 +532,5 @@ def test_shared_eventually_keeps_a_numeric_t_star_that_fits_both():
     the two intervals it becomes the common t* (instead of the 'mid' rule)."""
     text = SHARED.format(ta="F[2,10](norm(a.p - b.p) <= 1)", tb="F[4,12](norm(b.p - a.p) <= 1)")
     text = text.replace('name = "a"', 'name = "a"\neventually_time = 5.0', 1)
-    d = build(parse_spec(text))
+    d = build_fixed(parse_spec(text))
     assert d.agent("a").terms[0].tstar == d.agent("b").terms[0].tstar == 5.0

@@ -2,12 +2,12 @@
 
 * a small team (single integrators, a custom model, input boxes, a controller that
   deactivates before the horizon) that always runs in a few seconds;
-* the full 90 s paper example through ``tfcbf_gen.reports.compare_data``: exact QP on both
+* the full 90 s paper example through ``tfcbf_gen.report.texts.compare_data``: exact QP on both
   sides bit for bit (== on every double of t, x, u, H and eps, as the README claims), OSQP
   on the Python side to 1e-5 on every column;
 * ``tfcbf-gen compare SPEC --json`` as a user runs it, with its output contract.
 
-The C side is built by ``tfcbf_gen.c_harness.build_harness`` (make, the harness Makefile) into the
+The C side is built by ``tfcbf_gen.harness.run.build_harness`` (make, the harness Makefile) into the
 run's private TFCBF_CACHE.
 """
 
@@ -31,6 +31,7 @@ from tfcbf_gen.report import texts as reports
 from tfcbf_gen.control.sim import simulate
 from tfcbf_gen.spec.load import load_spec, parse_spec
 from tfcbf_gen.io.trajio import read_csv
+from builds import build_fixed
 
 ROOT = cbuild.ROOT
 PAPER = ROOT / "specs" / "paper_example.toml"
@@ -50,7 +51,7 @@ def test_small_team_python_and_c_closed_loops_agree(tmp_path):
     H equal bit for bit (== on doubles; infinities of the inactive steps included)."""
     cbuild.find_cc()  # a missing compiler is a failure here, not a skip
     spec = parse_spec(SMALL_SPEC, str(tmp_path / "parity_team.toml"))
-    design = barrier.build(spec)
+    design = build_fixed(spec)
     deltas = api.deltas(design)
     assert {d.method for d in deltas.values()} == {"fixed"}
     py = simulate(design, {k: v.value for k, v in deltas.items()}, "tiny")

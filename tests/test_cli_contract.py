@@ -1,5 +1,5 @@
 """The command line's contract: --version, help text for every option, the exit-code scheme
-(README "Exit codes"; tfcbf_gen.cli.EXIT_CODES) and `plot --spec` drawing exactly the figures
+(README "Exit codes"; tfcbf_gen.cli.main.EXIT_CODES) and `plot --spec` drawing exactly the figures
 of `simulate --plots`."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Python harness: the closed loop of tfcbf_gen.sim against the theory and against itself.
+"""Python harness: the closed loop of tfcbf_gen.control.sim against the theory and against itself.
 
 * The fixed-time claim (the paper's Proposition 1 / Lemma 1, docs/method.md §5): after ``T_k``,
   ``H^k(t) >= -eps_max``.  The bound does not depend on the initial condition, so it holds
@@ -20,8 +20,9 @@ import numpy as np
 import pytest
 
 from tfcbf_gen.design import fixedtime
-from tfcbf_gen.design.analysis import fixed_time_bounds, resolve_deltas
-from tfcbf_gen.synthesis.barrier import build
+from tfcbf_gen.control.closed_loop import resolve_deltas
+from tfcbf_gen.design.analysis import fixed_time_bounds
+from builds import build_fixed
 from tfcbf_gen.control.controller import Controller
 from tfcbf_gen.synthesis.fastfn import Evaluator
 from tfcbf_gen.control.sim import euler, plant_function, rk4, simulate
@@ -45,7 +46,7 @@ def paper_run(path: Path) -> Run:
     """The paper example with the delta of resolve_deltas (trajectory fixed point)."""
     key = str(path)
     if key not in _CACHE:
-        design = build(load_spec(path))
+        design = build_fixed(load_spec(path))
         deltas = {k: v.value for k, v in resolve_deltas(design).items()}
         _CACHE[key] = Run(design, deltas, simulate(design, deltas))
     return _CACHE[key]
@@ -175,7 +176,7 @@ task = "F[2,10](norm(b.p - [2, 1]) <= 2)"
 def test_fixed_time_bound_from_far_outside():
     """The bound does not depend on x0: starting at H(0) ~ -43 and -13 (no input bounds),
     H still reaches -eps_max before the same T_k and stays above it."""
-    design = build(parse_spec(FAR))
+    design = build_fixed(parse_spec(FAR))
     deltas = {k: v.value for k, v in resolve_deltas(design).items()}
     run = Run(design, deltas, simulate(design, deltas))
     for ab in design.agents:
@@ -202,7 +203,7 @@ def test_qp_back_ends_agree_on_the_paper_example():
     osqp = simulate(d, run.deltas, "osqp")
     text = d.spec.source
     assert text.count("x0 = [0.0, -3.0, 0.0]") == 1
-    bumped = build(parse_spec(text.replace("x0 = [0.0, -3.0, 0.0]",
+    bumped = build_fixed(parse_spec(text.replace("x0 = [0.0, -3.0, 0.0]",
                                            "x0 = [0.0, -3.0000000000001, 0.0]")))
     ref = simulate(bumped, run.deltas, "tiny")
 
@@ -290,7 +291,7 @@ def test_single_integrator_with_constant_input_is_exact(step):
 
 def test_simulation_holds_the_input_over_each_period():
     spec = parse_spec(SINGLE.format(horizon=2.0, dt=0.01, integrator="rk4"))
-    traj = simulate(build(spec), {"a": 1.0})
+    traj = simulate(build_fixed(spec), {"a": 1.0})
     x, u = traj.x["a"], traj.u["a"]
     assert np.max(np.abs(u)) > 0.1  # the controller really acts
     np.testing.assert_allclose(np.diff(x, axis=0), 0.01 * u[:-1], rtol=0, atol=1e-13)
@@ -324,7 +325,7 @@ def test_simulated_steps_have_the_expected_local_error(integrator):
     RK4 dt^5/120 A^4 (A x + u)."""
     dt = 0.05
     spec = parse_spec(LINEAR.format(horizon=2.0, dt=dt, integrator=integrator))
-    traj = simulate(build(spec), {"a": 1.0})
+    traj = simulate(build_fixed(spec), {"a": 1.0})
     x, u = traj.x["a"], traj.u["a"]
     assert np.max(np.abs(u)) > 0.1
     order, coef = (2, 0.5) if integrator == "euler" else (5, 1.0 / 120.0)
@@ -353,7 +354,7 @@ def test_slack_weight_one_lets_the_slack_take_the_task():
     run = paper_run(PAPER)
     text = run.design.spec.source
     assert len(re.findall(r"^slack_weight = 1e6", text, flags=re.M)) == 1
-    slow = build(parse_spec(re.sub(r"^slack_weight = 1e6", "slack_weight = 1.0", text,
+    slow = build_fixed(parse_spec(re.sub(r"^slack_weight = 1e6", "slack_weight = 1.0", text,
                                    flags=re.M)))
     assert all(ab.agent.tuning.slack_weight == 1.0 for ab in slow.agents)
     traj = simulate(slow, run.deltas)

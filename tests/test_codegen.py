@@ -40,7 +40,9 @@ from tfcbf_gen.design import analysis
 from tfcbf_gen import api
 from tfcbf_gen.cli import main as cli
 from tfcbf_gen.codegen import generate as codegen
+from tfcbf_gen.harness.folder import controller_files
 from tfcbf_gen.io import folders
+from tfcbf_gen.io.folders import write_folder
 from tfcbf_gen.synthesis.barrier import Design
 from tfcbf_gen.control.controller import Controller
 from tfcbf_gen.models.dynamics import dynamics_function
@@ -106,9 +108,9 @@ def _fixed(values: dict[str, float]) -> dict[str, analysis.DeltaEstimate]:
 def _generate(spec_path: Path, deltas: dict[str, float], out_root: Path) -> Gen:
     design = api.build(load_spec(spec_path))  # what `generate` builds (with the design step)
     d = _fixed(deltas)
-    files = codegen.generate_files(design, d)
+    files = controller_files(design, d)
     folder = out_root / design.spec.name
-    codegen.write_folder(files, folder)
+    write_folder(files, folder)
     return Gen(design.spec.name, design, d, files, folder)
 
 
@@ -199,7 +201,7 @@ def test_runtime_is_copied_unchanged(gen):
 
 def test_generation_is_deterministic_in_process(gen):
     # a fresh Design (new CasADi objects) gives the same bytes
-    again = codegen.generate_files(api.build(load_spec(gen.spec.path)), gen.deltas)
+    again = controller_files(api.build(load_spec(gen.spec.path)), gen.deltas)
     assert list(again) == list(gen.files)
     for rel in gen.files:
         assert again[rel] == gen.files[rel], f"{rel} differs between two generations"
@@ -207,12 +209,15 @@ def test_generation_is_deterministic_in_process(gen):
 
 _GENERATE_SCRIPT = """
 import json, sys
-from tfcbf_gen import analysis, api, codegen
-from tfcbf_gen.spec import load_spec
+from tfcbf_gen import api
+from tfcbf_gen.design import analysis
+from tfcbf_gen.harness.folder import controller_files
+from tfcbf_gen.io.folders import write_folder
+from tfcbf_gen.spec.load import load_spec
 spec_path, out, deltas = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
 design = api.build(load_spec(spec_path))
 d = {k: analysis.DeltaEstimate("fixed", v) for k, v in deltas.items()}
-codegen.write_folder(codegen.generate_files(design, d), out)
+write_folder(controller_files(design, d), out)
 """
 
 

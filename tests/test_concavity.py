@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.errors import SpecError
 from tfcbf_gen.report.robustness import _Samples, predicate_robustness
 from tfcbf_gen.spec.load import load_spec, parse_spec
@@ -101,7 +101,7 @@ def test_the_collection_finds_the_specs():
 def test_every_accepted_predicate_is_concave(where, text, tmp_path):
     spec = parse_spec(text, str(tmp_path / "c.toml"))
     rng = np.random.default_rng(zlib.crc32(where.encode()))
-    design = build(spec)
+    design = build_fixed(spec)
     for ab in design.agents:
         lo, hi = _box(spec, ab.neighbours)
         for j in range(ab.p):

@@ -1,4 +1,4 @@
-"""The design step (tfcbf_gen.design): default tuning that passes its own checks and gives the
+"""The design step (tfcbf_gen.design.auto): default tuning that passes its own checks and gives the
 guarantee, kept user values, no domain-dependent tightening, team conflicts.
 
 The specs in tests/specs/design_*.toml give only the system and the tasks.  Each feasible
@@ -21,6 +21,7 @@ from tfcbf_gen.design import fixedtime
 from tfcbf_gen.errors import SpecError
 from tfcbf_gen.report.texts import bounds_data, check_report
 from tfcbf_gen.spec.load import load_spec, parse_spec
+from builds import build_fixed
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = ROOT / "tests" / "specs"
@@ -189,7 +190,7 @@ def test_explicit_spec_builds_by_the_fixed_rules():
     """paper_example.toml gives every value: the design step changes nothing."""
     from tfcbf_gen.synthesis import barrier
     spec = load_spec(ROOT / "specs" / "paper_example.toml")
-    fixed, designed = barrier.build(spec), api.build(spec)
+    fixed, designed = build_fixed(spec), api.build(spec)
     for a, b in zip(fixed.agents, designed.agents):
         assert a.agent.tuning == b.agent.tuning
         assert [(d.gamma_0, d.gamma_inf, d.decay) for d in a.terms] == \

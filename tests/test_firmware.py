@@ -39,6 +39,8 @@ from tfcbf_gen.report.robustness import robustness
 from tfcbf_gen.control.sim import plant_function
 from tfcbf_gen.spec.load import load_spec
 from tfcbf_gen.io.trajio import read_csv
+from tfcbf_gen.harness.folder import controller_files
+from tfcbf_gen.io.folders import write_folder
 
 ROOT = cbuild.ROOT
 SPECS = sorted((ROOT / "specs").glob("*.toml"))
@@ -91,9 +93,9 @@ def folders(tmp_path_factory):
     for spec in [*SPECS, small]:
         design = api.build(spec)
         deltas = api.deltas(design)
-        files = codegen.generate_files(design, deltas)
+        files = controller_files(design, deltas)
         folder = root / design.spec.name
-        codegen.write_folder(files, folder)
+        write_folder(files, folder)
         out[design.spec.name] = (design, deltas, folder)
     return out
 
@@ -209,7 +211,7 @@ def test_the_readme_lists_the_libm_functions_each_build_calls(folders, tmp_path)
     every = {name: folder for name, (_, _, folder) in folders.items()}
     hard = api.build(ROOT / "tests" / "specs" / "safety_swap.toml")  # the hard-row runtime
     every[hard.spec.name] = tmp_path / hard.spec.name
-    codegen.write_folder(codegen.generate_files(hard, api.deltas(hard)), every[hard.spec.name])
+    write_folder(controller_files(hard, api.deltas(hard)), every[hard.spec.name])
     for name, folder in every.items():
         readme = (folder / "README.md").read_text()
         m = re.search(r"libm functions needed: (.*?); in the float build (.*?)\n\(", readme,
@@ -597,7 +599,7 @@ def test_m4_steps_match_the_host(m4_points):
 def test_the_example_runs_on_host_and_m4_from_its_makefile(tmp_path):
     """The README's commands, unchanged: host double and float, M4 float and double."""
     folder = tmp_path / "paper_example"
-    codegen.write_folder({p.relative_to(PAPER).as_posix(): p.read_bytes()
+    write_folder({p.relative_to(PAPER).as_posix(): p.read_bytes()
                           for p in PAPER.rglob("*") if p.is_file()}, folder)
     ex = folder / "example"
     cbuild.find_tool("arm-none-eabi-gcc")
@@ -676,7 +678,7 @@ def test_every_source_the_build_files_list_is_in_the_folder(tmp_path):
     spec.write_text(text.replace('name = "safety_swap"', 'name = "norows"'))
     for path in (spec, ROOT / "tests" / "specs" / "safety_swap.toml"):
         design = api.build(path)
-        files = codegen.generate_files(design, api.deltas(design))
+        files = controller_files(design, api.deltas(design))
         for build in ("Makefile", "CMakeLists.txt", "example/Makefile"):
             named = set(re.findall(r"\b(tfcbf_\w+)\.[co]\b", files[build].decode()))
             missing = {n for n in named if f"{n}.c" not in files}
@@ -688,11 +690,11 @@ def test_the_example_states_are_those_of_the_python_closed_loop():
     """example/main.c's states are the Python closed loop's at t = 0, 0.5, 1, 1.5 s (plus one
     inactive call after the last deactivation, on the last state)."""
     from tfcbf_gen.synthesis.barrier import xbar_map
-    from tfcbf_gen.codegen.firmware import record_samples
+    from tfcbf_gen.control.samples import record_samples
     design = api.build(ROOT / "specs" / "paper_example.toml")
     man = json.loads((PAPER / "manifest.json").read_text())
     delta = {a["name"]: a["delta"] for a in man["agents"]}
-    samples = record_samples(design, delta, dict.fromkeys(delta))  # no hard rows
+    samples = record_samples(design, delta)  # no hard rows in this spec
     traj = api.simulate(design, delta=delta)
     x = np.concatenate([traj.x[a.name] for a in design.spec.agents], axis=1)
     for b in design.agents:

@@ -1,4 +1,4 @@
-"""Tests of tfcbf_gen.fixedtime: the paper's closed forms, their errata and the exact bounds.
+"""Tests of tfcbf_gen.design.fixedtime: the paper's closed forms, their errata and the exact bounds.
 
 Every time bound is checked against an independent ODE integration of the comparison
 system ``Vdot = -a1 V^b1 - a2 V^b2 + a3`` (scipy ``solve_ivp``, DOP853, rtol 1e-11).

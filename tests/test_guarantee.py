@@ -16,7 +16,7 @@ import pytest
 
 from tfcbf_gen.design import fixedtime
 from tfcbf_gen.design.analysis import fixed_time_bounds, guarantee
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.spec.load import parse_spec
 
 SPEC = """\
@@ -48,7 +48,7 @@ task = "F[2,4](norm(a.p - ga) <= 1) & G[5,8](norm(a.p) <= 3)"
 @pytest.fixture(scope="module")
 def ab(tmp_path_factory):
     spec = parse_spec(SPEC, str(tmp_path_factory.mktemp("g") / "verdict.toml"))
-    design = build(spec)
+    design = build_fixed(spec)
     return design, design.agent("a")
 
 

@@ -25,10 +25,12 @@ from tfcbf_gen import api
 from tfcbf_gen.codegen import generate as codegen
 from tfcbf_gen.io import folders
 from tfcbf_gen.control import qp
-from tfcbf_gen.synthesis.barrier import BIG, build
+from builds import build_fixed
+from tfcbf_gen.synthesis.barrier import BIG
 from tfcbf_gen.control.controller import Controller
 from tfcbf_gen.errors import SpecError
 from tfcbf_gen.spec.load import parse_spec
+from tfcbf_gen.harness.folder import controller_files
 
 CLI = [sys.executable, "-m", "tfcbf_gen"]
 ROOT = Path(__file__).resolve().parents[1]
@@ -184,11 +186,11 @@ def test_item10_gamma0_fraction_minus_1e300_is_refused():
 ])
 def test_item10_every_range_edge_simulates_and_generates(defaults, barrier, tmp_path):
     spec = parse_spec(one(defaults=defaults, barrier=barrier))
-    design = build(spec)
+    design = build_fixed(spec)
     traj = api.simulate(design, delta={"a": 0.1})
     assert np.all(np.isfinite(traj.x["a"])) and np.all(np.isfinite(traj.u["a"]))
     d = api.deltas(design)
-    files = codegen.generate_files(design, d)
+    files = controller_files(design, d)
     literals = re.findall(r"TFCBF_R\(([^)]*)\)", files["one.c"].decode())
     assert literals and all(math.isfinite(float(v)) for v in literals)
     json.loads(files["manifest.json"], parse_constant=lambda c: pytest.fail(f"{c} in manifest"))
@@ -199,9 +201,9 @@ def test_item10_every_range_edge_simulates_and_generates(defaults, barrier, tmp_
 
 def _step_lib(tmp_path, text):
     spec = parse_spec(text)
-    design = build(spec)
+    design = build_fixed(spec)
     folder = tmp_path / "gen"
-    folders.write_folder(codegen.generate_files(design, api.deltas(design)), folder)
+    folders.write_folder(controller_files(design, api.deltas(design)), folder)
     cc = cbuild.find_cc()
     objs = cbuild.compile_generated(folder, spec.name, tmp_path / "obj", cc=cc, extra=["-fPIC"],
                                     sources=cbuild.generated_sources(folder, spec.name)[
@@ -332,7 +334,7 @@ def test_item12_bom_csv_and_messages_name_the_right_file(tmp_path):
 
 def test_item12_sup_h_limit_has_its_own_message():
     with pytest.raises(SpecError, match="above the limit 1e\\+09 of the tool"):
-        build(parse_spec(one(task="F[0,3](1e12 * a.p[0] >= 1e12)")))
+        build_fixed(parse_spec(one(task="F[0,3](1e12 * a.p[0] >= 1e12)")))
 
 
 # ----------------------------------------------------------------------------- item 13
@@ -347,7 +349,7 @@ def test_item13_period_cap_is_stated_with_its_reason():
 
 def test_item13_simulations_show_progress_on_a_terminal(monkeypatch, capsys):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
-    design = build(parse_spec(one()))
+    design = build_fixed(parse_spec(one()))
     api.simulate(design, delta={"a": 0.1}, progress="delta estimate, run 1")
     err = capsys.readouterr().err
     assert "delta estimate, run 1 [" in err and "100%" in err

@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pytest
 
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.control.controller import STATUS_INACTIVE, Controller
 from tfcbf_gen.errors import SpecError
 from tfcbf_gen.spec.load import parse_spec
@@ -117,7 +117,7 @@ def test_csv_errors_count_blank_lines(tmp_path):
 
 def test_inactive_step_returns_the_box_point_closest_to_zero():
     spec = parse_spec(SINGLE)
-    ctrl = Controller(build(spec).agents[0], 0.1)
+    ctrl = Controller(build_fixed(spec).agents[0], 0.1)
     r = ctrl.step(np.zeros(2), 3.0)  # after the only interval [0, 2]
     assert r.status == STATUS_INACTIVE and r.H == np.inf
     assert r.u.tolist() == [0.5, 0.0]  # u_min[0] = 0.5 > 0: 0 is outside the box

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.report.plot_tasks import task_regions
 from tfcbf_gen.spec.load import parse_spec
 
@@ -36,7 +36,7 @@ task = "F[0,20](2 >= norm([3, 3] - b.p))"
 
 
 def test_regions_are_the_discs_of_the_norm_predicates():
-    design = build(parse_spec(SPEC))
+    design = build_fixed(parse_spec(SPEC))
     t = np.arange(0.0, 20.5, 0.5)
     a = np.column_stack([0.1 * t, -0.2 * t])
     b = np.column_stack([1.0 + 0.3 * t, np.sin(t)])

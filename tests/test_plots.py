@@ -1,4 +1,4 @@
-"""Tests of tfcbf_gen.plots: the four PNG figures, with and without a spec."""
+"""Tests of tfcbf_gen.report.plots: the four PNG figures, with and without a spec."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import matplotlib.image as mpimg
 import numpy as np
 import pytest
 
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.report.plots import plot_all
 from tfcbf_gen.control.sim import Trajectory
 from tfcbf_gen.spec.load import parse_spec
@@ -75,7 +75,7 @@ def check_pngs(paths, out_dir):
 
 def test_with_spec_design_and_eps_max(spec, tmp_path):
     out = tmp_path / "a" / "b"  # created
-    paths = plot_all(synthetic(spec), spec, build(spec), {"r1": 0.4, "r2": 0.2}, out_dir=out)
+    paths = plot_all(synthetic(spec), spec, build_fixed(spec), {"r1": 0.4, "r2": 0.2}, out_dir=out)
     check_pngs(paths, out)
 
 

@@ -1,4 +1,4 @@
-"""Tests of the per-agent QP: tfcbf_gen.qp (exact solver, OSQP reference) and the C runtime
+"""Tests of the per-agent QP: tfcbf_gen.control.qp (exact solver, OSQP reference) and the C runtime
 (tfcbf_qp.c, tfcbf_status.c).
 
 What is checked, on 100,002 random instances (16,667 for each m = 1..6) of a deliberately

@@ -4,7 +4,7 @@ item 2: "They agree to 1e-8 on the paper example's QPs")."""
 import numpy as np
 import pytest
 
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.control.controller import Controller
 from tfcbf_gen.control.qp import OsqpQP, solve_tiny
 from tfcbf_gen.control.sim import simulate
@@ -27,7 +27,7 @@ class Recorder:
 @pytest.fixture(scope="module")
 def paper_qps(repo_root):
     spec = load_spec(repo_root / "specs" / "paper_example.toml")
-    design = build(spec)
+    design = build_fixed(spec)
     traj = simulate(design, DELTA)
     instances = []
     for b in design.agents:

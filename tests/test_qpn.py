@@ -1,4 +1,4 @@
-"""Tests of the multi-row QP (tfcbf_gen.qpn and runtime/tfcbf_qpn.c).
+"""Tests of the multi-row QP (tfcbf_gen.control.qpn and runtime/tfcbf_qpn.c).
 
 100,000 random instances (tests/qpn_family.py: m = 1..6 inputs, r = 0..10 hard rows,
 mixed scales, zero, duplicated and contradictory rows, infinite, one-sided and fixed
@@ -10,7 +10,7 @@ batch). Checked:
 * KKT residuals of the problem solved (main QP for status 0, fallback for status 2);
 * infeasibility (status 2) against an independent LP feasibility test (scipy's HiGHS);
 * the solution against OSQP on feasible instances, and against the one-row exact solver
-  (tfcbf_gen.qp.solve_tiny) for r = 0;
+  (tfcbf_gen.control.qp.solve_tiny) for r = 0;
 * the status is always defined and the outputs always finite.
 """
 

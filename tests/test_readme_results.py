@@ -31,7 +31,7 @@ from test_closed_loop import PAPER, PAPER_04, paper_run
 from test_references import paper_omni_g
 from tfcbf_gen.design import fixedtime
 from tfcbf_gen.design.analysis import fixed_time_bounds, guarantee
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.report.robustness import robustness
 from tfcbf_gen.control.sim import simulate
 
@@ -147,7 +147,7 @@ def _computed_row(run, ab) -> dict[str, object]:
 def test_paper_example_table(name):
     rows = tables_after(results_section(), f"**{name}**")
     run = paper_run(SPECS[name])
-    from tfcbf_gen.design.analysis import resolve_deltas
+    from tfcbf_gen.control.closed_loop import resolve_deltas
     methods = {k: v.method for k, v in resolve_deltas(run.design).items()}
     rob = robustness(run.design.spec, run.traj)
     assert [r["agent"] for r in rows] == [a.agent.name for a in run.design.agents]
@@ -200,7 +200,7 @@ def _slack_weight_one_run():
     agents = tuple(dataclasses.replace(a, tuning=dataclasses.replace(a.tuning, slack_weight=1.0))
                    for a in spec.agents)
     literal = dataclasses.replace(spec, agents=agents)
-    design = build(literal)
+    design = build_fixed(literal)
     return run, literal, design, simulate(design, run.deltas)
 
 
@@ -279,8 +279,8 @@ def test_claim_raising_r_des_turns_it_into_a_guarantee():
     spec = load_spec(PAPER)
     agents = tuple(dataclasses.replace(a, barrier=dataclasses.replace(
         a.barrier, r_des=1.0, gamma_inf_fraction=0.6)) for a in spec.agents)
-    design = build(dataclasses.replace(spec, agents=agents))
-    base = build(spec)
+    design = build_fixed(dataclasses.replace(spec, agents=agents))
+    base = build_fixed(spec)
     for ab, ab0 in zip(design.agents, base.agents):
         b = fixed_time_bounds(design, ab, 1.415)
         assert b["exact"]["target"] < 1.0

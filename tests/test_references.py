@@ -38,7 +38,7 @@ import pytest
 import cbuild
 from tfcbf_gen import api
 from tfcbf_gen.harness import run as c_harness
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.models.dynamics import builtin, dynamics_function
 from tfcbf_gen.report.robustness import robustness
 from tfcbf_gen.control.sim import simulate
@@ -185,7 +185,7 @@ def continuous(text: str) -> str:
 
 def _runs(text: str, tmp_path):
     spec = parse_spec(continuous(text), str(tmp_path / "ref.toml"))
-    design = build(spec)
+    design = build_fixed(spec)
     deltas = api.deltas(design)
     py = simulate(design, {k: v.value for k, v in deltas.items()})
     return spec, design, deltas, py

@@ -1,4 +1,4 @@
-"""Tests of tfcbf_gen.robustness: the discrete-time STL semantics on sampled trajectories.
+"""Tests of tfcbf_gen.report.robustness: the discrete-time STL semantics on sampled trajectories.
 
 Expected values are written by hand from the definitions (trajectories chosen so that the
 predicate values are known in closed form), and random small cases are checked against a

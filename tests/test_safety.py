@@ -14,6 +14,7 @@ from tfcbf_gen.report.robustness import robustness
 from tfcbf_gen.synthesis.safety import build_rows, min_separation
 from tfcbf_gen.report.safety import stalled
 from tfcbf_gen.spec.load import parse_spec
+from tfcbf_gen.harness.folder import controller_files
 
 SWAP = Path(__file__).parent / "specs" / "safety_swap.toml"
 OMNI = Path(__file__).parent / "specs" / "safety_swap_omni.toml"
@@ -160,9 +161,9 @@ def test_infeasible_hard_row_gives_defined_least_violation_input():
 def test_spec_without_safety_copies_no_safety_runtime():
     from tfcbf_gen.codegen import generate as codegen
     spec = api.load_spec(Path(__file__).parents[1] / "specs" / "paper_example_04.toml")
-    files = codegen.generate_files(api.build(spec), api.deltas(api.build(spec)))
+    files = controller_files(api.build(spec), api.deltas(api.build(spec)))
     assert not set(codegen.SAFETY_RUNTIME_FILES) & set(files)
-    swap = codegen.generate_files(api.build(SWAP), api.deltas(api.build(SWAP)))
+    swap = controller_files(api.build(SWAP), api.deltas(api.build(SWAP)))
     assert set(codegen.SAFETY_RUNTIME_FILES) <= set(swap)
 
 

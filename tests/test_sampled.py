@@ -23,7 +23,7 @@ import pytest
 from tfcbf_gen import api
 from tfcbf_gen.control import controller
 from tfcbf_gen.control import sim
-from tfcbf_gen.synthesis.barrier import build
+from builds import build_fixed
 from tfcbf_gen.control.chatter import LIMIT_FRACTION, LIMIT_RUN, chatter, team_chatter
 from tfcbf_gen.report.robustness import robustness
 from tfcbf_gen.design.sampled import sampled_guarantee
@@ -61,7 +61,7 @@ def test_chatter_ignores_small_and_monotone_changes_and_the_first_tenth():
 
 def test_sampled_cap_on_a_cone_is_theta_distance_over_dt():
     spec = load_spec(ROOT / "tests" / "specs" / "parked.toml")
-    ab = build(spec).agents[0]
+    ab = build_fixed(spec).agents[0]
     ctrl = controller.Controller(ab, 1.0)
     goal = np.array([2.0, 1.0])
     for eps in (0.3, 0.05, 0.004):
@@ -143,7 +143,7 @@ def test_a_broken_cap_makes_the_parked_integrators_chatter(monkeypatch, bug):
         monkeypatch.setattr(controller, "sampled_cap",
                             lambda c, w, vv, L, dt, th: real(c, w, vv, -L, dt, th))
     spec = load_spec(ROOT / "tests" / "specs" / "parked.toml")
-    design = build(spec)
+    design = build_fixed(spec)
     traj = sim.simulate(design, {"a": 1.0, "b": 1.0})
     worst = max(c.fraction for c in team_chatter(traj).values())
     assert worst > LIMIT_FRACTION
@@ -153,7 +153,7 @@ def test_sampled_guarantee_fails_for_a_large_period():
     """Condition 'staying' fails once dt rho dips below the level: not guaranteed, with the
     largest dt for which it is."""
     spec = load_spec(ROOT / "tests" / "specs" / "parked.toml")
-    ab = build(spec).agents[0]
+    ab = build_fixed(spec).agents[0]
     t = np.arange(11) * 1.0
     H = np.linspace(-0.2, 0.2, 11)
     g = sampled_guarantee(ab, 1.0, t, H, 1.0)
@@ -164,7 +164,7 @@ def test_sampled_guarantee_fails_for_a_large_period():
 
 def test_continuous_option_builds_the_papers_row():
     spec = _continuous(load_spec(ROOT / "tests" / "specs" / "parked.toml"))
-    ab = build(spec).agents[0]
+    ab = build_fixed(spec).agents[0]
     ctrl = controller.Controller(ab, 1.0)
     x = np.array([2.001, 1.0])
     row = ctrl.task_row(x, 20.0, ab.mask(20.0))
@@ -188,7 +188,7 @@ def test_the_guarantee_check_fails_when_a3_is_replaced_by_delta():
     fails when a3 is dropped (delta used instead)."""
     from tfcbf_gen.design import fixedtime
     spec = load_spec(ROOT / "tests" / "specs" / "conflict.toml")
-    design = build(spec)
+    design = build_fixed(spec)
     delta = {k: v.value for k, v in api.deltas(design).items()}
     traj = sim.simulate(design, delta)
     ab = design.agents[0]

@@ -26,14 +26,14 @@ anything ``build`` takes where it says ``design``):
   ``generated/<name>``).
 * ``robustness(spec, trajectory)`` -> ``{agent: AgentRobustness(name, robustness,
   satisfied, operators)}``; ``trajectory`` is a ``Trajectory`` or a CSV read with
-  ``tfcbf_gen.trajio.read_csv``.
+  ``tfcbf_gen.io.trajio.read_csv``.
 
 ``delta`` (simulate, generate) maps every agent to a number or a ``DeltaEstimate``; by
 default ``deltas(design, qp)``.
 
 Errors: every error raised on purpose is a ``tfcbf_gen.errors.TfcbfError``; ``SpecError``
 carries a location (TOML path, span in a formula). Reports as the command line prints them:
-``tfcbf_gen.reports``; the C closed loop: ``tfcbf_gen.c_harness``. Documentation: docs/ in
+``tfcbf_gen.report.texts``; the C closed loop: ``tfcbf_gen.harness.run``. Documentation: docs/ in
 the repository (spec reference, method, architecture, C API).
 """
 

@@ -7,8 +7,8 @@
     folder = generate(design, "out/x")        # the C controller folder
     print(robustness(spec, traj)["r1"].robustness)
 
-The command line (:mod:`tfcbf_gen.cli`) is built on these functions; the reports it prints
-are in :mod:`tfcbf_gen.reports`, the C closed loop in :mod:`tfcbf_gen.c_harness`.
+The command line (:mod:`tfcbf_gen.cli.main`) is built on these functions; the reports it prints
+are in :mod:`tfcbf_gen.report.texts`, the C closed loop in :mod:`tfcbf_gen.harness.run`.
 """
 
 from __future__ import annotations
@@ -18,10 +18,9 @@ from pathlib import Path
 from typing import Mapping
 
 from .design import analysis
-from .synthesis import barrier
-from .codegen import generate as codegen
 from .errors import TfcbfError
 from .spec.load import Spec, load_spec
+from .synthesis import barrier
 
 __all__ = ["load_spec", "build", "deltas", "simulate", "generate", "robustness", "DeltaLike"]
 
@@ -33,11 +32,13 @@ def _spec(spec: Spec | str | Path) -> Spec:
     return spec if isinstance(spec, Spec) else load_spec(spec)
 
 
-def build(spec: Spec | str | Path) -> barrier.Design:
-    """The design step and Steps A-C for every agent (:mod:`tfcbf_gen.design`,
-    :mod:`tfcbf_gen.barrier`): the values a spec leaves out are designed."""
-    from .design.auto import design
-    return design(_spec(spec))
+def build(spec: Spec | str | Path, policy: str | None = None) -> barrier.Design:
+    """The designed controller: Steps A-C for every agent with the values the spec leaves
+    out chosen by the design policy (:func:`tfcbf_gen.design.pipeline.build`; ``policy``
+    overrides ``[design] policy``: ``"auto"``, the default, or ``"fixed"``)."""
+    from .control.closed_loop import trajectory_delta
+    from .design.pipeline import build as run
+    return run(_spec(spec), policy, trajectory_delta)
 
 
 def _design(x) -> barrier.Design:
@@ -46,7 +47,8 @@ def _design(x) -> barrier.Design:
 
 def deltas(design: barrier.Design, qp: str = "tiny") -> dict[str, analysis.DeltaEstimate]:
     """The delta_k each controller uses (the spec's number or [analysis].delta_method)."""
-    return analysis.resolve_deltas(_design(design), qp)
+    from .control.closed_loop import resolve_deltas
+    return resolve_deltas(_design(design), qp)
 
 
 def _estimates(design: barrier.Design, delta: DeltaLike | None,
@@ -69,7 +71,7 @@ def _estimates(design: barrier.Design, delta: DeltaLike | None,
 
 
 def simulate(design, qp: str = "tiny", delta: DeltaLike | None = None, progress: bool = False):
-    """Python closed loop (:class:`tfcbf_gen.sim.Trajectory`); ``delta`` maps each agent to
+    """Python closed loop (:class:`tfcbf_gen.control.sim.Trajectory`); ``delta`` maps each agent to
     a number or a DeltaEstimate, by default :func:`deltas`."""
     from .control.sim import simulate as run
     design = _design(design)
@@ -82,13 +84,14 @@ def generate(design, out: str | Path | None = None, delta: DeltaLike | None = No
     ``delta`` as for :func:`simulate`."""
     design = _design(design)
     out = Path(out) if out is not None else Path("generated") / design.spec.name
-    files = codegen.generate_files(design, _estimates(design, delta, "tiny"))
-    codegen.write_folder(files, out)
+    from .harness.folder import controller_files
+    from .io.folders import write_folder
+    write_folder(controller_files(design, _estimates(design, delta, "tiny")), out)
     return out
 
 
 def robustness(spec, trajectory):
     """STL robustness of each agent's task on ``trajectory`` (a Trajectory or a CSV Table):
-    ``{agent: AgentRobustness}`` (:mod:`tfcbf_gen.robustness`)."""
+    ``{agent: AgentRobustness}`` (:mod:`tfcbf_gen.report.robustness`)."""
     from .report.robustness import robustness as rob
     return rob(_spec(spec), trajectory)

@@ -1,6 +1,6 @@
 """The bodies of the ``tfcbf-gen`` commands: each one does its job, prints what the user
 asked for and returns the exit code, or raises a :class:`~tfcbf_gen.errors.TfcbfError`
-that :mod:`tfcbf_gen.cli` maps to an exit code.
+that :mod:`tfcbf_gen.cli.main` maps to an exit code.
 
 Results go to stdout (reports, JSON, diffs); progress and "wrote FILE" lines to stderr.
 """
@@ -13,7 +13,8 @@ from pathlib import Path
 from ..design import analysis
 from .. import api
 from ..harness import run as c_harness
-from ..codegen import generate as codegen
+from ..harness.folder import controller_files
+from ..io.folders import diff_folder, write_folder
 from ..report import texts as reports
 from ..io import columns as schema
 from ..errors import CheckFailed, SpecError, TfcbfError
@@ -25,12 +26,12 @@ def _print(text: str = "") -> None:
 
 
 def check(spec_path) -> int:
-    _print(reports.check_report(spec_path))
+    _print(reports.check_report(api.build(spec_path)))
     return 0
 
 
 def bounds(spec_path, as_json: bool) -> int:
-    _print(reports.bounds_report(spec_path, as_json=as_json))
+    _print(reports.bounds_report(api.build(spec_path), as_json=as_json))
     return 0
 
 
@@ -88,22 +89,22 @@ def generate(spec_path, out, check: bool) -> int:
     target = Path(out) if out else Path("generated") / spec.name
     if target.exists() and not target.is_dir():
         raise TfcbfError(f"{target} exists and is not a directory; give a folder for the C files")
-    files = codegen.generate_files(design, api.deltas(design))
+    files = controller_files(design, api.deltas(design))
     if check:
-        diff = codegen.diff_folder(files, target)
+        diff = diff_folder(files, target)
         if diff:
             sys.stdout.write("\n".join(diff) + "\n")
             raise CheckFailed(f"{target} differs from a fresh generation; run "
                               f"`tfcbf-gen generate {spec_path} -o {target}` and commit it")
         sys.stderr.write(f"{target} is up to date\n")
         return 0
-    codegen.write_folder(files, target)
+    write_folder(files, target)
     sys.stderr.write(f"wrote {target} ({len(files)} files)\n")
     return 0
 
 
 def compare(spec_path, as_json: bool, qp: str) -> int:
-    data = reports.compare_data(spec_path, qp)
+    data = reports.compare_data(api.build(spec_path), qp)
     _print(reports.to_json(data) if as_json else reports.compare_text(data))
     if not data["passed"]:
         raise CheckFailed(f"Python and C differ beyond {data['tolerance']:g} in "

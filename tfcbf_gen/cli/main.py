@@ -1,4 +1,4 @@
-"""Command line: parses the arguments, runs the command body (:mod:`tfcbf_gen.commands`)
+"""Command line: parses the arguments, runs the command body (:mod:`tfcbf_gen.cli.commands`)
 and maps exceptions to exit codes.  ``tfcbf-gen --help`` lists the commands, the exit codes
 (:data:`EXIT_CODES`) and the environment variables.
 """

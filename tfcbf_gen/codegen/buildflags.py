@@ -8,7 +8,7 @@ compiler driver (``tests/cbuild.py``) uses these tuples (adding ``-Werror``).
   contract ``a*b + c`` by default), so the double build computes exactly what the Python
   reference computes, operation for operation (docs/c_api.md §1).
 * ``STRICT`` for the hand-written runtime and the controller files; ``CASADI`` for the files
-  CasADi generates (-Wpedantic clean after the generator's rewrite, ``tfcbf_gen.cfloat``;
+  CasADi generates (-Wpedantic clean after the generator's rewrite, ``tfcbf_gen.codegen.cfloat``;
   their implicit int/real conversions are CasADi's style, so no -Wconversion).
 """
 

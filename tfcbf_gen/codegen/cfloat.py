@@ -87,7 +87,7 @@ def _rewrite(code: str) -> str:
             return MATH_MACROS[name] + m.group(2)
         if name in LIBM_DOUBLE:
             raise FloatCleanError(f"CasADi's C calls {name}(), which has no TFCBF_ macro in "
-                                  "tfcbf_gen.cfloat.MATH_MACROS / tfcbf_types.h")
+                                  "tfcbf_gen.codegen.cfloat.MATH_MACROS / tfcbf_types.h")
         return m.group(0)
 
     return _CALL.sub(call, code)

@@ -14,7 +14,7 @@ for QEMU's Cortex-M4 board ``mps2-an386``; ``example/Makefile`` has both builds.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from string import Template
@@ -24,14 +24,10 @@ import numpy as np
 from . import buildflags
 from ..synthesis.barrier import Design, xbar_map
 from .cfloat import c_real
-from ..control.controller import Controller
-from ..synthesis.fastfn import Evaluator
-from ..synthesis.safety import SafetyRows
-from ..control.sim import euler, plant_function, rk4
 
-# Periods recorded for the example: t = 0 and every EXAMPLE_SPACING seconds after it.
-EXAMPLE_SAMPLES = 4
-EXAMPLE_SPACING = 0.5
+#: per agent, the step inputs ``(t, xbar)`` the example calls the step with, recorded by the
+#: caller (:func:`tfcbf_gen.control.samples.record_samples`)
+Samples = Mapping[str, Sequence[tuple[float, Sequence[float]]]]
 
 # Flags of the emulated Cortex-M4F build (example/Makefile, tests, benchmarks).
 M4_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
@@ -47,47 +43,8 @@ _UNITS = {"omnidirectional": {"px": "m", "py": "m", "theta": "rad", "w1": "rad/s
                               "w2": "rad/s", "w3": "rad/s"}}
 
 
-@dataclass(frozen=True)
-class Sample:
-    """One recorded call: the agent's stacked neighbourhood state and the time."""
-    t: float
-    xbar: tuple[float, ...]
-
-
 def _template(name: str) -> str:
     return resources.files(__package__).joinpath("templates", name).read_text()
-
-
-def record_samples(design: Design, deltas: dict[str, float],
-                   rows: dict[str, SafetyRows | None]) -> dict[str, list[Sample]]:
-    """Per agent, the step inputs ``(t, xbar)`` of the Python closed loop (the same scheme as
-    :func:`tfcbf_gen.sim.simulate`: ZOH over each period, the team plant integrated with the
-    spec's integrator) at ``t = 0, 0.5, 1.0, 1.5`` s (clipped to the horizon), plus one call
-    one second after the agent's last deactivation (the inactive step), if that is finite."""
-    spec = design.spec
-    every = max(1, round(EXAMPLE_SPACING / spec.dt))
-    picks = sorted({min(k * every, spec.steps) for k in range(EXAMPLE_SAMPLES)})
-    ctrls = [Controller(b, deltas[b.agent.name], safety=rows[b.agent.name])
-             for b in design.agents]
-    maps = [np.array(xbar_map(spec, b.neighbours)) for b in design.agents]
-    F = Evaluator(plant_function(spec))
-    step = rk4 if spec.integrator == "rk4" else euler
-    x = np.concatenate([np.asarray(a.x0, dtype=float) for a in spec.agents])
-    out: dict[str, list[Sample]] = {b.agent.name: [] for b in design.agents}
-    for i in range(picks[-1] + 1):
-        t = i * spec.dt
-        us = []
-        for ctrl, idx, b in zip(ctrls, maps, design.agents):
-            if i in picks:
-                out[b.agent.name].append(Sample(t, tuple(float(v) for v in x[idx])))
-            us.append(ctrl.step(x[idx], t).u)
-        if i < picks[-1]:
-            x = step(F, x, np.concatenate(us), spec.dt)
-    for b in design.agents:
-        last = max(d.term.deactivation for d in b.terms)
-        if math.isfinite(last):
-            out[b.agent.name].append(Sample(last + 1.0, out[b.agent.name][-1].xbar))
-    return out
 
 
 # Recorded values below this magnitude are written as 0 in the example: float cannot hold
@@ -100,7 +57,7 @@ def _c_real(v: float) -> str:
     return lit if "INF" in lit else f"TFCBF_R({lit})"
 
 
-def example_main(design: Design, samples: dict[str, list[Sample]]) -> str:
+def example_main(design: Design, samples: Samples) -> str:
     """Text of ``example/main.c`` (recorded values below EXAMPLE_TINY in magnitude as 0)."""
     name = design.spec.name
     data, calls = [], []
@@ -109,10 +66,10 @@ def example_main(design: Design, samples: dict[str, list[Sample]]) -> str:
         rows = samples[a]
         data.append(f"/* {a}: xbar = ({', '.join(b.neighbours)}), {b.nbar} states */\n"
                     f"static const tfcbf_real {a}_t[{len(rows)}] = "
-                    f"{{{', '.join(_c_real(s.t) for s in rows)}}};\n"
+                    f"{{{', '.join(_c_real(t) for t, _ in rows)}}};\n"
                     f"static const tfcbf_real {a}_xbar[{len(rows)}][{b.nbar}] = {{\n"
-                    + "".join(f"    {{{', '.join(_c_real(v) for v in s.xbar)}}},\n"
-                              for s in rows) + "};\n")
+                    + "".join(f"    {{{', '.join(_c_real(v) for v in xbar)}}},\n"
+                              for _, xbar in rows) + "};\n")
         calls.append(f"    for (k = 0; k < {len(rows)}; ++k) {{\n"
                      f"        tfcbf_real u[{prefix.upper()}_M], eps, H;\n"
                      f"        int status = {prefix}_step({a}_xbar[k], {a}_t[k], u, &eps, &H);\n"
@@ -168,13 +125,11 @@ def readme(design: Design, deltas: dict[str, float], libm: dict[str, list[str]])
 
 
 def integration_files(design: Design, deltas: dict[str, float], libm: dict[str, list[str]],
-                      rows: dict[str, SafetyRows | None],
-                      extra_sources: list[str]) -> dict[str, bytes]:
+                      samples: Samples, extra_sources: list[str]) -> dict[str, bytes]:
     """``README.md`` and ``example/*`` of the generated folder; ``libm``: the maths
-    functions the controller calls; ``rows``: each agent's hard rows (None: none);
+    functions the controller calls; ``samples``: the example's step inputs per agent;
     ``extra_sources``: the runtime sources beyond the task-only ones (the hard rows')."""
     name = design.spec.name
-    samples = record_samples(design, deltas, rows)
     return {
         "README.md": readme(design, deltas, libm).encode(),
         "example/main.c": example_main(design, samples).encode(),

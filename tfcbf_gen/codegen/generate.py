@@ -5,7 +5,7 @@ agent, the team's plant for simulators), dimension macros and constant data.  Th
 step logic are hand-written C in ``runtime/``, copied unchanged.  Output is byte-for-byte
 reproducible: no timestamps, no absolute paths, ``repr``-exact numbers, sorted JSON.
 
-Writing is crash-safe and never deletes a user's file: :mod:`tfcbf_gen.folders`.
+Writing is crash-safe and never deletes a user's file: :mod:`tfcbf_gen.io.folders`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from importlib import resources
 from pathlib import Path
 from string import Template
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Mapping, Protocol
 
 import casadi as ca
 import numpy as np
@@ -26,18 +26,23 @@ import numpy as np
 from .. import __version__
 from . import buildflags
 from . import firmware
-from ..control import qp
+from ..synthesis.status import MESSAGES, Status, check_weights_box
 from ..synthesis.barrier import AgentBarrier, Design, xbar_map
 from .cfloat import MATH_MACROS, c_real, float_clean
 from ..errors import SpecError
-from ..io.folders import diff_folder, write_folder  # noqa: F401 (the API of this module)
 from ..io.jsonio import to_json
-from ..models.dynamics import dynamics_function, plant_function
+from ..models.dynamics import dynamics_function
+from ..synthesis.plant import plant_function
 from ..synthesis.safety import SafetyRows, build_rows
 
-if TYPE_CHECKING:  # pragma: no cover - codegen reads .value and .method, nothing else
+if TYPE_CHECKING:  # pragma: no cover
     from ..spec.load import Agent
-    from ..design.analysis import DeltaEstimate
+
+
+class DeltaLike(Protocol):
+    """An agent's delta as codegen reads it (the design stage's ``DeltaEstimate`` is one)."""
+    method: str
+    value: float
 
 RUNTIME_FILES = ("tfcbf_types.h", "tfcbf_status.c", "tfcbf_qp.h", "tfcbf_qp.c",
                  "tfcbf_step.h", "tfcbf_step.c", "tfcbf_team.h")
@@ -67,7 +72,7 @@ class AgentCode:
     barrier: AgentBarrier
     prefix: str
     dyn: ca.Function
-    delta: DeltaEstimate
+    delta: DeltaLike
     fns: str  # base name of the CasADi file holding the agent's functions
     safety: SafetyRows | None = None  # hard rows ([safety])
 
@@ -163,13 +168,13 @@ def _check_qp_data(a: Agent) -> None:
     does (its accepted ranges); a ``Spec`` built in code might not."""
     m = a.model.m
     for real, to in (("double", float), ("float", lambda v: float(np.float32(v)))):
-        status = qp.check_weights_box(m, [to(v) for v in a.input_weight],
+        status = check_weights_box(m, [to(v) for v in a.input_weight],
                                       to(a.tuning.slack_weight), [to(v) for v in a.u_min],
                                       [to(v) for v in a.u_max], [0.0] * m)
-        if status != qp.STATUS_OK:
+        if status != Status.OK:
             raise SpecError(f"agents[{a.index}]", f"agent {a.name}: input_weight, "
                             f"slack_weight, u_min, u_max fail the QP's check in {real} "
-                            f"({qp.STATUS_MESSAGES[status]})")
+                            f"({MESSAGES[status]})")
 
 
 def _agent_code(code: AgentCode, shared: dict[tuple[str, int, str], str]) -> tuple[str, str]:
@@ -276,8 +281,11 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
     return to_json(doc) + "\n"
 
 
-def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str, bytes]:
-    """All files of the generated folder: relative name -> content."""
+def generate_files(design: Design, deltas: Mapping[str, DeltaLike],
+                   samples: firmware.Samples) -> dict[str, bytes]:
+    """All files of the generated folder: relative name -> content.  ``deltas``: each
+    agent's delta with the method that chose it (``.value``, ``.method``); ``samples``: the
+    example's recorded step inputs (:func:`tfcbf_gen.control.samples.record_samples`)."""
     spec = design.spec
     name = spec.name
     codes = []
@@ -324,7 +332,7 @@ def generate_files(design: Design, deltas: dict[str, DeltaEstimate]) -> dict[str
         design, {c.barrier.agent.name: c.delta.value for c in codes},
         _libm(files[f"{name}_fns.c"], *(files[f] for f in files if f.startswith("tfcbf_")
                                           and f.endswith(".c"))),
-        {c.barrier.agent.name: c.safety for c in codes}, safety_c))
+        samples, safety_c))
     files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
     return files
 

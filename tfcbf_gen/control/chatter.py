@@ -75,7 +75,7 @@ def team_chatter(trajectory) -> dict[str, Chatter]:
 
 
 def table_chatter(spec, source) -> dict[str, Chatter]:
-    """:func:`chatter` per agent of a Python :class:`~tfcbf_gen.sim.Trajectory` or of a CSV
+    """:func:`chatter` per agent of a Python :class:`~tfcbf_gen.control.sim.Trajectory` or of a CSV
     table read back (the C harness's output)."""
     if hasattr(source, "u") and isinstance(source.u, dict):
         return team_chatter(source)

@@ -8,7 +8,7 @@ Continuous-time row (the paper's "QP based formulation", constraint (CLF);
     rho_k(r) = alpha sgn(r) |r|^{1 + 1/mu} + beta sgn(r) |r|^{1 - 1/mu}     (eq. (rho))
 
 and ``u_k, eps_k`` solve ``min 1/2 sum q_i u_i^2 + 1/2 p eps^2`` subject to
-``a u + eps >= c``, ``eps >= 0`` and the input box (:mod:`tfcbf_gen.qp`).
+``a u + eps >= c``, ``eps >= 0`` and the input box (:mod:`tfcbf_gen.control.qp`).
 
 Sampled-data row (the default, ``constraint = "sampled"``).  The loop is sampled with period
 ``dt`` and the input is held (zero-order hold).  The one-step condition on the ZOH flow,
@@ -43,7 +43,7 @@ is evaluated only there; the generated C of a sampled agent evaluates it with th
 one CasADi function (``<prefix>_curv``: the Hessian reuses the forward pass and the
 gradient), whose H and derivatives are the same operations, hence the same values.
 The QP keeps one linear row and stays exact.  What this implies for the sampled loop is
-stated by :func:`tfcbf_gen.sampled.sampled_guarantee`.
+stated by :func:`tfcbf_gen.design.sampled.sampled_guarantee`.
 
 The arithmetic here is written with Python floats in the order of the C step function
 (``runtime/tfcbf_step.c``) so that the Python and C closed loops agree bit for bit.
@@ -57,6 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..synthesis.barrier import AgentBarrier
+from ..design.fixedtime import rho  # noqa: F401 - also controller.rho, as before
 from ..errors import TfcbfError
 from ..synthesis.fastfn import Evaluator
 from ..models.dynamics import dynamics_function
@@ -67,20 +68,6 @@ from ..synthesis.status import Status
 STATUS_OK = Status.OK
 # no active term: the task is discharged; u = the point of the input box closest to 0
 STATUS_INACTIVE = Status.INACTIVE
-
-
-def rho(r: float, alpha: float, beta: float, g1: float, g2: float) -> float:
-    """The fixed-time term of eq. (rho), with sgn(0) = 0; +-inf where C's pow overflows
-    (Python's math.pow raises instead)."""
-    try:
-        if r > 0.0:
-            return alpha * math.pow(r, g1) + beta * math.pow(r, g2)
-        if r < 0.0:
-            s = -r
-            return -(alpha * math.pow(s, g1) + beta * math.pow(s, g2))
-    except OverflowError:
-        return math.inf if r > 0.0 else -math.inf
-    return 0.0
 
 
 def sampled_cap(c: float, w: float, vv: float, L: float, dt: float, theta: float) -> float:
@@ -141,7 +128,7 @@ class Controller:
         self._dynamics = Evaluator(self.dynamics)
         self._curv = Evaluator(barrier.curvature) if self.sampled else None
         self.qp = make_qp(qp, self.m)
-        self.safety = None  # hard rows ([safety], tfcbf_gen.safety.SafetyRows) beside the task row
+        self.safety = None  # hard rows ([safety], tfcbf_gen.synthesis.safety.SafetyRows) beside the task row
         if safety is not None:
             from .safety_step import SafetyStep
             self.safety = SafetyStep(safety, self.n, self.m, qp)

@@ -46,7 +46,7 @@ bounds and ``unom = 0`` this is ``lam = max(0, c) / (sum a_i^2/q_i + 1/p)``;
 Bit-for-bit parity. :func:`solve_tiny` uses Python floats and the same
 floating-point operations in the same order as the C (double build), so the two
 agree bitwise; change them together. Error codes are those of
-``runtime/tfcbf_types.h`` (``STATUS_*`` here, read by :mod:`tfcbf_gen.status`); bad input raises :class:`QPError`
+``runtime/tfcbf_types.h`` (``STATUS_*`` here, read by :mod:`tfcbf_gen.synthesis.status`); bad input raises :class:`QPError`
 carrying the code the C function returns.
 
 Extension. A second halfspace (e.g. an inter-agent collision CBF) breaks the
@@ -68,7 +68,7 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import TfcbfError
-from ..synthesis.status import MESSAGES, Status
+from ..synthesis.status import MESSAGES, Status, check_weights_box
 
 __all__ = [
     "QPSolution",
@@ -93,7 +93,7 @@ __all__ = [
     "STATUS_MESSAGES",
 ]
 
-# The runtime's status codes (tfcbf_gen.status reads them from tfcbf_types.h).
+# The runtime's status codes (tfcbf_gen.synthesis.status reads them from tfcbf_types.h).
 STATUS_OK = Status.OK
 STATUS_INACTIVE = Status.INACTIVE
 STATUS_ERR_ARG = Status.ERR_ARG
@@ -225,25 +225,6 @@ def _check(m, a, c, q, p, lb, ub, un) -> int:
         if not _isfinite(a[i]):
             return STATUS_ERR_NONFINITE
     return check_weights_box(m, q, p, lb, ub, un)
-
-
-def check_weights_box(m, q, p, lb, ub, un) -> int:
-    """``tfcbf_qp_check_weights_box``: the checks every exact QP shares, after its rows:
-    finite weights and nominal input, then weights > 0, then a non-empty box."""
-    if not _isfinite(p):
-        return STATUS_ERR_NONFINITE
-    for i in range(m):
-        if not (_isfinite(q[i]) and _isfinite(un[i])):
-            return STATUS_ERR_NONFINITE
-    if not p > 0.0:
-        return STATUS_ERR_WEIGHT
-    for i in range(m):
-        if not q[i] > 0.0:
-            return STATUS_ERR_WEIGHT
-    for i in range(m):
-        if not lb[i] <= ub[i] or lb[i] >= _INF or ub[i] <= -_INF:
-            return STATUS_ERR_BOUNDS
-    return STATUS_OK
 
 
 def _verify(m, a, c, un, u, eps) -> int:

@@ -65,7 +65,7 @@ def iteration_cap(n: int, N: int) -> int:
 
 def _warm(P: _Problem, F: _Factor, m: int, A, c, q, p, lb, ub, un):
     """Start of the main problem at the one-row optimum (``qpn_warm``): the task row alone
-    with the box, solved exactly by :func:`tfcbf_gen.qp.solve_tiny`. Its active set (the
+    with the box, solved exactly by :func:`tfcbf_gen.control.qp.solve_tiny`. Its active set (the
     task row if its multiplier is > 0, the bounds where u is clipped with a multiplier > 0,
     from stationarity q_i (u_i - unom_i) = lam a_i + mu_lower - mu_upper) with those
     multipliers is optimal for its subproblem: a valid Goldfarb-Idnani start."""

@@ -1,4 +1,4 @@
-"""The constraint data and the Goldfarb-Idnani factors of :mod:`tfcbf_gen.qpn` (Python twin
+"""The constraint data and the Goldfarb-Idnani factors of :mod:`tfcbf_gen.control.qpn` (Python twin
 of the static helpers of runtime/tfcbf_qpn.c: the same operations in the same order).
 
 Constraint ``j`` of a problem with ``n`` variables and ``ng`` general rows ``G z >= b``:

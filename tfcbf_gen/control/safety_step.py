@@ -1,10 +1,10 @@
 """Solver dispatch of a step with hard safety rows (Python twin of ``tfcbf_safety_qp`` in
 runtime/tfcbf_safety.c).
 
-Fast path: the one-row exact QP (the task row alone, :func:`tfcbf_gen.qp.solve_tiny`); if
+Fast path: the one-row exact QP (the task row alone, :func:`tfcbf_gen.control.qp.solve_tiny`); if
 its input already satisfies every hard row, it is the optimum of the full QP (the rows are
 inactive, multipliers 0, KKT unchanged).  Otherwise the multi-row exact QP
-(:func:`tfcbf_gen.qpn.solve_rows`) with the task row first.
+(:func:`tfcbf_gen.control.qpn.solve_rows`) with the task row first.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ the plant-only coupling of ``[coupling]`` (docs/method.md §7.3), unknown to the
                 on the position components, 0 elsewhere.
 
 The C harness (``tfcbf_gen/harness/tfcbf_harness.c``) implements the same scheme with the same
-operation order; :func:`tfcbf_gen.reports.compare_data` (``tfcbf-gen compare``) checks that the two agree.
+operation order; :func:`tfcbf_gen.report.texts.compare_data` (``tfcbf-gen compare``) checks that the two agree.
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ from ..io import columns as schema
 from ..synthesis.barrier import Design, xbar_map
 from .controller import Controller
 from ..synthesis.fastfn import Evaluator
-from ..models.dynamics import plant_function  # noqa: F401 - also sim.plant_function, as before
+from ..synthesis.plant import plant_function  # noqa: F401 - also sim.plant_function, as before
+from ..io.progress import Progress
 from ..errors import Diverged
 from .qp import QPError
 from ..spec.load import Spec
@@ -57,30 +58,6 @@ class Trajectory:
             n = a.name
             parts += [self.x[n], self.u[n], self.H[n][:, None], self.eps[n][:, None]]
         return np.hstack(parts)
-
-
-class _Progress:
-    """A one-line progress bar on a terminal (stderr); silent otherwise.  ``enabled`` may be
-    the label to show ("delta estimate, run 2") instead of "simulating"."""
-
-    def __init__(self, total: int, enabled: bool | str):
-        self.total, self.enabled, self.last = max(total, 1), bool(enabled), -1
-        self.enabled = self.enabled and sys.stderr.isatty()
-        self.label = enabled if isinstance(enabled, str) else "simulating"
-
-    def update(self, i: int) -> None:
-        if not self.enabled:
-            return
-        pct = 100 * i // self.total
-        if pct != self.last:
-            self.last = pct
-            bar = "#" * (pct // 4)
-            sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
-            sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\r" + " " * (len(self.label) + 35) + "\r")
 
 
 def rk4(F, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
@@ -119,7 +96,7 @@ def simulate(design: Design, deltas: dict[str, float], qp: str = "tiny",
     E = {a.name: np.empty(N) for a in spec.agents}
     G = {a.name: np.empty(N) for a in spec.agents}
     GN = {a.name: np.empty(N) for a in spec.agents}
-    bar = _Progress(nsteps, progress)
+    bar = Progress(nsteps, progress)
     t0 = time.perf_counter()
     ts = np.arange(N) * spec.dt
     for i in range(N):

@@ -17,7 +17,7 @@ last bits across platforms, so generated code is reproducible.
 
 Checks: the rho condition (the paper's remark after Theorem 1 and docs/method.md §4), and joint
 non-emptiness of every mode (docs/method.md §1.4 rule 5).  The fixed-time numbers come from
-:mod:`tfcbf_gen.fixedtime`.
+:mod:`tfcbf_gen.design.fixedtime`.
 """
 
 from __future__ import annotations
@@ -30,16 +30,14 @@ import numpy as np
 
 from . import fixedtime
 from ..synthesis.barrier import AgentBarrier, Design, domain_box, stacked_symbols
-from ..control.controller import rho
+from .fixedtime import rho
 from ..synthesis.optim import Maximiser, maximise
 from ..errors import SpecError, TfcbfError
+from ..io.progress import Progress
 from ..lang.expr import CasadiBackend, evaluate
 from ..lang.printer import to_text
 from ..spec.tasks import predicate_function
 from ..lang.syntax import Call
-
-TRAJECTORY_ITERATIONS = 8
-
 
 def round_up(x: float, digits: int = 4) -> float:
     """The smallest number with ``digits`` significant digits that is ``>= x``."""
@@ -123,141 +121,6 @@ def delta_sampled(design: Design, ab: AgentBarrier) -> DeltaEstimate:
                          f"max over {n} Latin-hypercube samples (an estimate from below)")
 
 
-def delta_trajectory(design: Design, qp: str = "tiny", start: dict[str, float] | None = None):
-    """Iterate simulate -> C~ max_t |dH/dxbar| -> simulate to a fixed point.
-
-    Returns ``(estimates, trajectory, iterations)``; agents whose delta is fixed in the
-    spec keep it."""
-    from ..control.sim import simulate
-    spec = design.spec
-    deltas = dict(start or {})
-    for ab in design.agents:
-        if ab.agent.tuning.delta is not None:
-            deltas[ab.agent.name] = ab.agent.tuning.delta
-        elif ab.agent.name not in deltas:
-            first = delta_analytic(design, ab).value
-            deltas[ab.agent.name] = first if first is not None else ab.agent.tuning.c_tilde
-    history = [dict(deltas)]
-    for it in range(1, TRAJECTORY_ITERATIONS + 1):
-        traj = simulate(design, deltas, qp, progress=f"delta estimate, run {it}")
-        new = {}
-        for ab in design.agents:
-            a = ab.agent
-            if a.tuning.delta is not None:
-                new[a.name] = a.tuning.delta
-                continue
-            g = (traj.grad_norm if spec.analysis.delta_gradient == "full"
-                 else traj.grad_norm_neighbours)[a.name]
-            finite = g[np.isfinite(traj.H[a.name])]
-            new[a.name] = round_up(a.tuning.c_tilde * float(np.max(finite, initial=0.0)))
-        if new == deltas:
-            est = {n: DeltaEstimate("trajectory", v, f"fixed point after {it} simulations")
-                   for n, v in new.items()}
-            return est, traj, it
-        if new in history:
-            worst = {n: max(h[n] for h in history + [new]) for n in new}
-            est = {n: DeltaEstimate("trajectory", v, "the iteration cycles; the largest value "
-                                                     "of the cycle is reported")
-                   for n, v in worst.items()}
-            return est, simulate(design, worst, qp), it
-        history.append(new)
-        deltas = new
-    # No fixed point: report the largest value seen, which bounds the gradient on its own
-    # trajectory at least as well as any iterate (the last input alone may not).
-    worst = {n: max(h[n] for h in history) for n in deltas}
-    est = {n: DeltaEstimate("trajectory", v, f"no fixed point after {TRAJECTORY_ITERATIONS} "
-                                             "simulations; the largest iterate is reported")
-           for n, v in worst.items()}
-    return est, simulate(design, worst, qp), TRAJECTORY_ITERATIONS
-
-
-def resolve_deltas(design: Design, qp: str = "tiny") -> dict[str, DeltaEstimate]:
-    """The delta_k each controller uses: the spec's number, else [analysis].delta_method."""
-    spec = design.spec
-    method = spec.analysis.delta_method
-    out: dict[str, DeltaEstimate] = {}
-    for ab in design.agents:
-        a = ab.agent
-        if a.tuning.delta is not None:
-            out[a.name] = DeltaEstimate("fixed", a.tuning.delta, "given in the spec")
-        elif method == "fixed":
-            raise SpecError(f"agents[{a.index}].delta", "delta is 'auto' but "
-                                                        "analysis.delta_method is 'fixed'; give a number")
-        elif method == "analytic":
-            est = delta_analytic(design, ab)
-            if est.value is None:
-                raise SpecError("analysis.delta_method", f"agent {a.name}: {est.note}; use "
-                                                         "'sampled' or 'trajectory'")
-            out[a.name] = est
-        elif method == "sampled":
-            out[a.name] = delta_sampled(design, ab)
-    if method == "trajectory" and len(out) < len(design.agents):
-        est = _cached_trajectory_deltas(design, qp)
-        for name, e in est.items():
-            out.setdefault(name, e)
-    return out
-
-
-def _cache_key(design: Design, qp: str) -> str:
-    """Spec text + the design's values + the package's own source: any change recomputes."""
-    import hashlib
-    from pathlib import Path
-    from dataclasses import fields
-
-    def values(obj) -> list:  # a dataclass's fields but the (unordered) set of given keys
-        return [(f.name, getattr(obj, f.name)) for f in fields(obj) if f.name != "given"]
-
-    spec = design.spec
-    h = hashlib.sha256(spec.source.encode() + qp.encode())
-    # a Spec changed in code (dataclasses.replace) has the same source text
-    h.update(repr((spec.dt, spec.horizon, spec.integrator, spec.coupling)).encode())
-    for ab in design.agents:  # the design step's choices (barrier.build and api.build differ)
-        a = ab.agent
-        h.update(repr((values(a.tuning), values(a.barrier), a.x0, a.u_min, a.u_max,
-                       [(d.gamma_0, d.gamma_inf, d.decay) for d in ab.terms])).encode())
-    package = Path(__file__).resolve().parents[1]
-    for src in sorted(package.rglob("*.py")):
-        h.update(src.relative_to(package).as_posix().encode() + src.read_bytes())
-    return h.hexdigest()[:32]
-
-
-def _valid_deltas(design: Design):
-    """A cached payload holds every agent's finite delta >= 0 and nothing else."""
-    names = {ab.agent.name for ab in design.agents}
-
-    def valid(payload) -> bool:
-        if not isinstance(payload, dict) or set(payload) != names:
-            return False
-        for e in payload.values():
-            if not (isinstance(e, dict) and set(e) == {"method", "value", "note"}
-                    and isinstance(e["method"], str) and isinstance(e["note"], str)
-                    and isinstance(e["value"], (int, float)) and not isinstance(e["value"], bool)
-                    and math.isfinite(e["value"]) and e["value"] >= 0.0):
-                return False
-        return True
-    return valid
-
-
-def _cached_trajectory_deltas(design: Design, qp: str) -> dict[str, DeltaEstimate]:
-    """delta_trajectory, memoised on disk (:mod:`tfcbf_gen.cache`: keyed by the spec and the
-    package source, checksummed, every agent's value finite): the fixed point costs a few
-    closed-loop runs and every command needs it.  An invalid entry is recomputed."""
-    from ..io import cache
-    key = _cache_key(design, qp)
-    path = cache.entry_path("deltas", f"{design.spec.name}-{key}.json")
-    data = cache.load(path, key, _valid_deltas(design))
-    if data is not None:
-        return {n: DeltaEstimate(**e) for n, e in data.items()}
-    est, _, _ = delta_trajectory(design, qp)
-    bad = [n for n, e in est.items() if e.value is None or not math.isfinite(e.value)]
-    if bad:
-        raise TfcbfError(f"the trajectory estimate of delta is not finite for agent {bad[0]} "
-                         "(the closed loop diverges); give delta in the spec or use "
-                         "analysis.delta_method = 'sampled'")
-    cache.store(path, key, {n: vars(e) for n, e in est.items()})
-    return est
-
-
 # -------------------------------------------------------------------------------- checks
 
 
@@ -276,8 +139,7 @@ def barrier_tops(design: Design, ab: AgentBarrier) -> list[tuple[float, float, f
     x = np.zeros(ab.nbar)
     tops = []
     solve = Maximiser(H_sym, xs, ca.vertcat(t_sym, mask_sym))
-    from ..control.sim import _Progress
-    bar = _Progress(n, f"{ab.agent.name}: max H over the domain")
+    bar = Progress(n, f"{ab.agent.name}: max H over the domain")
     for i, t in enumerate((np.arange(n) + 0.5) * ab.switching[-1] / n):
         bar.update(i)
         _, x, ok = solve(lo, hi, x, np.concatenate([[t], ab.mask(float(t))]))

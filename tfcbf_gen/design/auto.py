@@ -5,7 +5,7 @@ A value the spec gives is kept (and checked by ``bounds``); a value left out or 
 ``"auto"`` is designed here.  The rules, per agent ``k`` with terms ``j = 1..p``
 (equation labels of the paper; ``h_j`` concave, ``b_j = h_j - gamma_j(t)``):
 
-1. **Room** (:func:`tfcbf_gen.team.joint_room`): at every deadline tau in {t*_j}, with the
+1. **Room** (:func:`tfcbf_gen.synthesis.team.joint_room`): at every deadline tau in {t*_j}, with the
    terms that must hold there, ``R(tau) = max_x min_j (h_j(x) - r_des_j)``; ``M = min R``,
    ``hhat_j`` = h_j at the maximisers.  ``M <= 0``: no tuning helps.
 2. **Residual** ``eps`` (``[design].residual``, default ``M/4``); target ``c_j = eps + r_des_j``.
@@ -55,18 +55,21 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from typing import Callable
 
 import casadi as ca
 import numpy as np
 
 from . import fixedtime
-from ..synthesis.barrier import (AgentBarrier, Design, PreparedAgent, _gamma_parameters,
-                                 build_agent, default_gammas, prepare_agent, r_des_of,
-                                 shared_eventually)
+from . import fixed
+from ..synthesis.barrier import AgentBarrier, Design, PreparedAgent, build_agent, r_des_of
 from ..errors import TfcbfError
 from ..models.dynamics import dynamics_function
 from ..spec.load import Agent, Spec
 from ..synthesis.team import Conflict, conflicts, joint_room
+
+#: ``(designed team) -> {agent: the delta measured along its closed loop}`` (rule 8)
+TrajectoryDelta = Callable[[Design], "dict[str, float]"]
 
 DEFAULT_MU = 4.0
 RHO_MARGIN = 1.25  # alpha = beta >= 1.25 s_rho: the rho-with-delta margin is 25 % of rho
@@ -115,7 +118,7 @@ class DesignReport:
 def _term_gammas(agent: Agent, prep: PreparedAgent, eps: float, eta: float, M: float,
                  hhat: list[float], choices: list[Choice]) -> list[tuple[float, float, float]]:
     """Rules 4-6 for every term; a term whose gamma_0 and gamma_inf the spec fixes keeps
-    the fixed rules of docs/method.md §1.4-§1.5 (:func:`barrier._gamma_parameters`)."""
+    the fixed rules of docs/method.md §1.4-§1.5 (:func:`tfcbf_gen.design.fixed.term_gamma`)."""
     opts = agent.barrier
     given = opts.given
     p = len(prep.terms)
@@ -126,7 +129,7 @@ def _term_gammas(agent: Agent, prep: PreparedAgent, eps: float, eta: float, M: f
         c = eps + r_des_of(opts, j)
         fixed_g0 = "gamma0_fraction" in given or "init" in given
         if "gamma_inf_fraction" in given and fixed_g0:
-            out.append(_gamma_parameters(term, prep.r[j], float(prep.h0[j]), p, agent,
+            out.append(fixed.term_gamma(term, prep.r[j], float(prep.h0[j]), p, agent,
                                          f"agents[{agent.index}].task", j))
             choices.append(Choice(f"gamma[{j + 1}]", out[-1][1], "given",
                                   "gamma_0, gamma_inf from the spec's fractions of sup h"))
@@ -319,7 +322,7 @@ def _design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
     eta = _eta(agent, p, M, bool(impossible), choices)
     agent = replace(agent, tuning=replace(agent.tuning, eta=eta))
     if impossible:  # least violation: the fixed rules, as before the design step
-        gammas = default_gammas(prep, agent)
+        gammas = fixed.gammas(prep, agent)
     else:
         gammas = _term_gammas(agent, prep, eps, eta, M, hhat, choices)
     ab = build_agent(spec, agent, prep=prep, gammas=gammas)
@@ -348,12 +351,13 @@ def _design_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
                            tuple(impossible), tuple(shortfalls), tops)
 
 
-def design(spec: Spec) -> Design:
-    """``build``: prepare every agent, check the team, design, and iterate delta where no
-    analytic bound exists (rule 8)."""
-    from .analysis import delta_trajectory
-    shared = shared_eventually(spec)
-    preps = {a.name: prepare_agent(spec, a, shared.get(a.name)) for a in spec.agents}
+def design(spec: Spec, preps: dict[str, PreparedAgent],
+           trajectory_delta: TrajectoryDelta | None = None) -> Design:
+    """The ``"auto"`` policy: check the team, design every agent, and iterate delta where no
+    analytic bound exists (rule 8).  ``trajectory_delta`` measures the designed loop's delta
+    (the closed loop runs in :mod:`tfcbf_gen.control`, a later stage, so the caller passes
+    it in: :func:`tfcbf_gen.design.pipeline.build`); without it the iteration is skipped and
+    said so in the agent's shortfalls."""
     team = conflicts(spec, preps)
     pairs = [design_agent(spec, a, preps[a.name]) for a in spec.agents]
     result = _assemble(spec, pairs, team)
@@ -361,15 +365,19 @@ def design(spec: Spec) -> Design:
                if a.tuning.delta is None and spec.analysis.delta_method == "trajectory"
                and any(c.name == "delta_design" and "trajectory" in c.reason
                        for c in r.choices)]
+    if iterate and trajectory_delta is None:
+        note = ("the trajectory delta of the designed loop was not measured (no closed loop "
+                "was given to the design step); the gains are designed for the start value")
+        return _assemble(spec, [(ab, replace(r, shortfalls=r.shortfalls + (note,)))
+                                if r.name in iterate else (ab, r) for ab, r in pairs], team)
     for _ in range(DELTA_ITERATIONS if iterate else 0):
         try:
-            est, _, _ = delta_trajectory(result)
+            est = trajectory_delta(result)
         except (TfcbfError, ArithmeticError) as exc:  # a loop that leaves double precision
             note = f"the trajectory delta of the designed loop could not be computed ({exc})"
             return _assemble(spec, [(ab, replace(r, shortfalls=r.shortfalls + (note,)))
                                     if r.name in iterate else (ab, r) for ab, r in pairs], team)
-        raise_ = {n: est[n].value for n in iterate
-                  if est[n].value > result.report.agent(n).delta_design}
+        raise_ = {n: est[n] for n in iterate if est[n] > result.report.agent(n).delta_design}
         if not raise_:
             break
         pairs = [design_agent(spec, a, preps[a.name], raise_.get(a.name, 0.0))

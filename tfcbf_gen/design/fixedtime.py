@@ -557,3 +557,17 @@ def _bisect(time, T_des: float, lo: float, hi: float) -> float:
         else:
             hi = mid
     return hi
+
+
+def rho(r: float, alpha: float, beta: float, g1: float, g2: float) -> float:
+    """The fixed-time term of eq. (rho), with sgn(0) = 0; +-inf where C's pow overflows
+    (Python's math.pow raises instead)."""
+    try:
+        if r > 0.0:
+            return alpha * math.pow(r, g1) + beta * math.pow(r, g2)
+        if r < 0.0:
+            s = -r
+            return -(alpha * math.pow(s, g1) + beta * math.pow(s, g2))
+    except OverflowError:
+        return math.inf if r > 0.0 else -math.inf
+    return 0.0

@@ -3,7 +3,7 @@ r"""What the fixed-time result gives for the *sampled* loop at the spec's period
 The continuous-time result (the paper's Theorem 1 with Proposition 1; docs/method.md §5.3) rests
 on ``dH/dt >= -rho(H) - a3`` along the flow, with ``a3 = delta``; then ``V = -H`` obeys
 ``dV/dt <= -rho(V) + a3`` and reaches ``V_t = 1.1 V*`` within the uniform time ``T(V_t)``
-(:func:`tfcbf_gen.fixedtime.exact_bounds`).  A sampled loop only acts at ``t_i = i dt``, so
+(:func:`tfcbf_gen.design.fixedtime.exact_bounds`).  A sampled loop only acts at ``t_i = i dt``, so
 the argument is redone on the samples ``H_i = H(x(t_i), t_i)``:
 
 1. *One-step rate.*  Along the simulated sampled loop the realised rate
@@ -33,7 +33,7 @@ import math
 import numpy as np
 
 from . import fixedtime
-from ..control.controller import rho
+from .fixedtime import rho
 
 GRID = 2001  # points of the 1-D minimisation in condition 3
 
@@ -89,35 +89,3 @@ def sampled_guarantee(ab, delta: float, t: np.ndarray, H: np.ndarray, dt: float)
     return {"dt": dt, "a3": a3, "a3_method": "one-step rate along the simulated sampled loop",
             "V_star": ex.V_star, "level": ex.target, "T": ex.T, "guaranteed": held,
             "reaching": reach, "staying": stay, "dt_max": dt_max, "note": note}
-
-
-def chatter_json(c) -> dict:
-    return {"alternating_fraction": c.fraction, "longest_run": c.longest_run,
-            "periods": c.periods, "max_jump": c.max_jump}
-
-
-def team_sampled(design, deltas: dict[str, float], qp: str = "tiny") -> dict[str, dict]:
-    """Simulate the sampled loop once; per agent the sampled guarantee, the chatter metric
-    (:mod:`tfcbf_gen.chatter`) and warnings."""
-    from ..control.chatter import LIMIT_FRACTION, LIMIT_RUN, team_chatter
-    from ..control.sim import simulate
-    traj = simulate(design, deltas, qp)
-    ch = team_chatter(traj)
-    out = {}
-    for ab in design.agents:
-        name = ab.agent.name
-        g = sampled_guarantee(ab, deltas[name], traj.t, traj.H[name], design.spec.dt)
-        c = ch[name]
-        g["chatter"] = chatter_json(c)
-        warn = []
-        if c.fraction > LIMIT_FRACTION or c.longest_run > LIMIT_RUN:
-            warn.append(f"{name}: the sampled loop alternates in {100 * c.fraction:.1f} % of "
-                        f"the periods (runs of up to {c.longest_run}) at dt = "
-                        f"{design.spec.dt:g} s" + (" with the continuous constraint; the "
-                        "default constraint = \"sampled\" avoids it"
-                        if ab.agent.tuning.constraint == "continuous" else ""))
-        if not g["guaranteed"]:
-            warn.append(f"{name}: sampled loop {g['note']}")
-        g["warnings"] = warn
-        out[name] = g
-    return out

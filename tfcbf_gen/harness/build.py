@@ -3,10 +3,10 @@
 The executable for a controller lives in ``<cache root>/harness/<spec name>-<key>/``, where
 ``key`` hashes every generated file and the harness sources.  A build runs in a fresh
 temporary folder beside it and is renamed into place only when ``make`` succeeded; a stamp
-(:mod:`tfcbf_gen.cache` entry) then records the executable's SHA-256.  On reuse the
+(:mod:`tfcbf_gen.io.cache` entry) then records the executable's SHA-256.  On reuse the
 executable must match its stamp: a truncated or edited cache (a killed build, a full disk,
 a stray edit) is rebuilt instead of being run.  Concurrent builds of one controller
-serialise on :func:`tfcbf_gen.folders.target_lock`.
+serialise on :func:`tfcbf_gen.io.folders.target_lock`.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ The harness sources (``tfcbf_harness.c`` and its ``Makefile``) ship inside the p
 does.  The controller is generated into a cache folder keyed by the content of every
 generated file and of the harness sources, and built there with ``make``; a later run with
 the same controller reuses the executable after checking it against its stamp
-(:mod:`tfcbf_gen.harnessbuild`).
+(:mod:`tfcbf_gen.harness.build`).
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import subprocess
 from pathlib import Path
 
 from ..synthesis import barrier
-from ..codegen import generate as codegen
+from .folder import controller_files
 from ..errors import Diverged, EnvironmentProblem
 
 
@@ -34,13 +34,13 @@ def harness_dir() -> Path:
 
 def build_harness(design: barrier.Design, delta) -> Path:
     """The harness executable for ``design``'s controller, from the validated build cache
-    (:mod:`tfcbf_gen.harnessbuild`): reused when nothing changed, rebuilt when invalid."""
+    (:mod:`tfcbf_gen.harness.build`): reused when nothing changed, rebuilt when invalid."""
     from .build import build
-    return build(design.spec.name, codegen.generate_files(design, delta), harness_dir())
+    return build(design.spec.name, controller_files(design, delta), harness_dir())
 
 
 def run_c(design: barrier.Design, delta, out: Path):
-    """Run the C closed loop; writes the CSV to ``out`` atomically (:mod:`tfcbf_gen.fsio`:
+    """Run the C closed loop; writes the CSV to ``out`` atomically (:mod:`tfcbf_gen.io.fsio`:
     the harness writes to stdout, into an exclusive temporary) and returns it as a Table."""
     from ..io.fsio import atomic_file
     from ..io.trajio import read_csv

@@ -1,7 +1,7 @@
-"""Validated on-disk caches under :func:`tfcbf_gen.fsio.cache_root`.
+"""Validated on-disk caches under :func:`tfcbf_gen.io.fsio.cache_root`.
 
 An entry is a JSON document ``{"key": K, "sha256": S, "payload": P}`` written atomically
-(:func:`tfcbf_gen.fsio.write_bytes`); ``S`` is the SHA-256 of the canonical JSON of ``P``.
+(:func:`tfcbf_gen.io.fsio.write_bytes`); ``S`` is the SHA-256 of the canonical JSON of ``P``.
 :func:`load` returns ``P`` only if the file is a regular file of bounded size, parses, was
 stored under the same key ``K``, has an intact checksum and passes the caller's
 ``validate``; anything else (truncated, edited, a NaN, an agent missing) is a miss, and the

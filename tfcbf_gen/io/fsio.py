@@ -44,7 +44,7 @@ _READ_FLAGS = (os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEX
 
 def cache_root() -> Path:
     """``$TFCBF_CACHE``, else ``~/.cache/tfcbf_gen``: the delta cache, the C harness builds
-    and the lock files of :mod:`tfcbf_gen.folders`."""
+    and the lock files of :mod:`tfcbf_gen.io.folders`."""
     env = os.environ.get("TFCBF_CACHE")
     return Path(env) if env else Path.home() / ".cache" / "tfcbf_gen"
 

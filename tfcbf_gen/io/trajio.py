@@ -1,7 +1,7 @@
 """Trajectory CSV files (docs/pipeline.md §5).
 
 Header row, then one row per controller sample ``t = 0, dt, ..., horizon``; the columns are
-those of :mod:`tfcbf_gen.columns`.  Numbers are written with ``repr`` (shortest round-trip
+those of :mod:`tfcbf_gen.io.columns`.  Numbers are written with ``repr`` (shortest round-trip
 text of the double), so a
 file read back gives the same doubles.  The C harness writes ``%.17g``, which reads back to
 the same doubles too.
@@ -46,7 +46,7 @@ def _fmt(v: float) -> str:
 
 
 def write_csv(path: str | Path, columns: list[str], data: np.ndarray) -> None:
-    """Write atomically (:mod:`tfcbf_gen.fsio`): a partial file never replaces an existing
+    """Write atomically (:mod:`tfcbf_gen.io.fsio`): a partial file never replaces an existing
     one, and a link at ``path`` is replaced, not written through."""
     with atomic_file(path, "trajectory CSV") as raw:
         fh = io.TextIOWrapper(raw, encoding="utf-8", newline="")

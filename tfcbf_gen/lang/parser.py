@@ -20,7 +20,7 @@ Grammar (``&`` binds the conjunctions; ``^`` is right-associative)::
 Constructs outside the fragment (negation, disjunction, implication, nested temporal
 operators, open intervals, strict or equality comparisons) are refused with a message
 that names the construct.  The text is never evaluated: the result is a tree of
-:mod:`tfcbf_gen.syntax` nodes.
+:mod:`tfcbf_gen.lang.syntax` nodes.
 """
 
 from __future__ import annotations

@@ -23,15 +23,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Sequence
 
 import numpy as np
 
 from ..lang.expr import CasadiBackend, evaluate
 from ..lang.syntax import Expr
 
-if TYPE_CHECKING:  # pragma: no cover
-    from ..spec.load import Spec
 
 
 @dataclass(frozen=True)
@@ -133,33 +131,35 @@ def builtin(kind: str, params: dict[str, float]) -> Model:
                  (("p", tuple(range(dim))),), (("dim", float(dim)),))
 
 
-def plant_function(spec: "Spec"):
-    """``(x, u) -> xdot`` of the whole team, coupling included (stacked in spec order): the
-    plant of the simulators (Python and the generated ``<name>_plant.c``).  The coupling
-    ``c_k`` of ``[coupling] model = "repulsion"`` acts on the positions ``p``:
+def team_plant(name: str, agents: Sequence[tuple[str, Model]],
+               repulsion: tuple[float, float] | None = None):
+    """``(x, u) -> xdot`` of a team (``agents``: (name, model) in stacking order), coupling
+    included: the plant of the simulators (Python and the generated ``<name>_plant.c``).
+    ``repulsion = (gain, sigma)`` is the coupling ``c_k`` of ``[coupling] model =
+    "repulsion"``, acting on the positions ``p``:
     ``c_k = sum_{j != k} gain (p_k - p_j) exp(-|p_k - p_j|^2 / sigma^2)``; the controllers do
-    not know it."""
+    not know it.  The CasADi function is named ``<name>_plant``."""
     import casadi as ca
-    xs = [ca.SX.sym(f"x_{a.name}", a.model.n) for a in spec.agents]
-    us = [ca.SX.sym(f"u_{a.name}", a.model.m) for a in spec.agents]
+    xs = [ca.SX.sym(f"x_{a}", m.n) for a, m in agents]
+    us = [ca.SX.sym(f"u_{a}", m.m) for a, m in agents]
     rates = []
-    for a, x, u in zip(spec.agents, xs, us):
-        f, g = a.model.dynamics(x)
+    for (_, m), x, u in zip(agents, xs, us):
+        f, g = m.dynamics(x)
         rates.append(f + ca.mtimes(g, u))
-    if spec.coupling.model == "repulsion":
-        c = spec.coupling
-        pos = [ca.vertcat(*[x[i] for i in a.model.output_indices("p")])
-               for a, x in zip(spec.agents, xs)]
-        for k, a in enumerate(spec.agents):
+    if repulsion is not None:
+        gain, sigma = repulsion
+        pos = [ca.vertcat(*[x[i] for i in m.output_indices("p")])
+               for (_, m), x in zip(agents, xs)]
+        for k, (_, m) in enumerate(agents):
             push = ca.SX.zeros(pos[k].shape[0], 1)
-            for j in range(len(spec.agents)):
+            for j in range(len(agents)):
                 if j != k:
-                    d = pos[k] - pos[j]
-                    push += c.gain * d * ca.exp(-ca.sumsqr(d) / (c.sigma * c.sigma))
-            idx = a.model.output_indices("p")
-            extra = ca.SX.zeros(a.model.n, 1)
+                    dp = pos[k] - pos[j]
+                    push += gain * dp * ca.exp(-ca.sumsqr(dp) / (sigma * sigma))
+            idx = m.output_indices("p")
+            extra = ca.SX.zeros(m.n, 1)
             for r, i in enumerate(idx):
                 extra[i] = push[r]
             rates[k] = rates[k] + extra
-    return ca.Function(f"{spec.name}_plant", [ca.vertcat(*xs), ca.vertcat(*us)],
+    return ca.Function(f"{name}_plant", [ca.vertcat(*xs), ca.vertcat(*us)],
                        [ca.densify(ca.vertcat(*rates))], ["x", "u"], ["xdot"])

@@ -1,4 +1,4 @@
-"""What ``check`` and ``bounds`` say about the design step (:mod:`tfcbf_gen.design`): each
+"""What ``check`` and ``bounds`` say about the design step (:mod:`tfcbf_gen.design.auto`): each
 designed value and the condition that bound it, the team conflicts, why an agent is not
 guaranteed, and, for a spec that fixes its tuning, what the design would change."""
 
@@ -68,7 +68,7 @@ def verdict(design: Design, name: str, entry: dict) -> None:
 
 def _sampled_reasons(design: Design, name: str, entry: dict) -> list[str]:
     """The same statement for the sampled loop at the spec's dt (``entry["sampled_loop"]``,
-    :mod:`tfcbf_gen.sampled`): its level replaces the continuous one in the margin
+    :mod:`tfcbf_gen.design.sampled`): its level replaces the continuous one in the margin
     ``gamma_j(t*_j) - level``, and its time in the deadline test when x0 starts outside."""
     s = entry.get("sampled_loop")
     if not s:

@@ -12,7 +12,7 @@ writes into ``DIR``
   a spec: the columns ``A.x0``, ``A.x1``), start (circle) and end (square) markers, heading
   triangles every ``heading_every`` seconds for robots with an orientation state (the
   omnidirectional model's ``theta``), equal axes (the paper's Fig. 2); with a design, the
-  task regions of :mod:`tfcbf_gen.plot_tasks` (goal discs, and relative discs at t*).
+  task regions of :mod:`tfcbf_gen.report.plot_tasks` (goal discs, and relative discs at t*).
 * ``inputs.png``: the inputs of each agent over time; the y-range leaves out the extreme
   0.5 % at each end (early spikes would squash the rest), and says so with the peak.
 * ``slack.png``: the slack ``eps_k`` of each agent over time.
@@ -253,7 +253,7 @@ def _heading_marker(theta: float) -> MarkerStyle:
 
 
 def _regions(design, t, series) -> list:
-    """The task discs (:mod:`tfcbf_gen.plot_tasks`) when a design is given."""
+    """The task discs (:mod:`tfcbf_gen.report.plot_tasks`) when a design is given."""
     if design is None:
         return []
     from .plot_tasks import task_regions

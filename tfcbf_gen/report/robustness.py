@@ -1,6 +1,6 @@
 r"""STL robustness of every agent's task on a sampled trajectory (the offline monitor).
 
-This reads the STL AST (:mod:`tfcbf_gen.syntax`) and the sampled states only; it never looks
+This reads the STL AST (:mod:`tfcbf_gen.lang.syntax`) and the sampled states only; it never looks
 at a barrier ``H``, so it is an independent check of what the controllers achieved.
 
 Discrete-time quantitative semantics of the paper's fragment, evaluated at ``t = 0`` on the

@@ -1,26 +1,24 @@
 """Report formatting: the text and data each command prints (JSON through :mod:`jsonio`).
 
 Everything here returns strings or JSON-ready dicts and never prints; the command bodies in
-:mod:`tfcbf_gen.commands` decide where the output goes.
+:mod:`tfcbf_gen.cli.commands` decide where the output goes.
 """
 
 from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from ..design import analysis
-from .. import api
+from ..control import closed_loop
 from ..harness import run as c_harness
 from . import design as design_report
 from ..io import columns as schema
 from ..io.jsonio import to_json
 from ..errors import TfcbfError
+from ..synthesis.barrier import Design
 from ..lang.printer import format_number, to_text
 
-if TYPE_CHECKING:  # pragma: no cover - annotations only
-    from ..spec.load import Spec
 
 # Python vs C closed-loop tolerances, on every column of the trajectory (t, x, u, H, eps):
 # with the exact QP on both sides the two loops are the same floating-point computation, so
@@ -32,10 +30,9 @@ COMPARED = ("t", "x", "u", "H", "eps")
 # ------------------------------------------------------------------------------ check
 
 
-def check_report(spec: Spec | str | Path) -> str:
-    """What ``tfcbf-gen check`` prints: agents, dimensions, V_k, tasks, switching instants,
-    and every parameter the barrier construction chose."""
-    design = api.build(spec)
+def check_report(design: Design) -> str:
+    """What ``tfcbf-gen check`` prints for a built spec: agents, dimensions, V_k, tasks,
+    switching instants, and every parameter the barrier construction chose."""
     spec = design.spec
     lines = [f"spec {spec.name}: {spec.description}".rstrip(": "),
              f"time: horizon {format_number(spec.horizon)} s, dt {format_number(spec.dt)} s "
@@ -85,14 +82,12 @@ def check_report(spec: Spec | str | Path) -> str:
 # ----------------------------------------------------------------------------- bounds
 
 
-def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
-    """Everything ``tfcbf-gen bounds`` reports, as a JSON-ready dict."""
-    design = api.build(spec)
-    chosen = api.deltas(design, qp)
+def bounds_data(design: Design, qp: str = "tiny") -> dict:
+    """Everything ``tfcbf-gen bounds`` reports for a built spec, as a JSON-ready dict."""
+    chosen = closed_loop.resolve_deltas(design, qp)
     traj_est = None
     out = {}
-    from ..design.sampled import team_sampled
-    samp = team_sampled(design, {k: v.value for k, v in chosen.items()}, qp)
+    samp = closed_loop.team_sampled(design, {k: v.value for k, v in chosen.items()}, qp)
     for ab in design.agents:
         a = ab.agent
         est = {"fixed": a.tuning.delta,
@@ -102,7 +97,7 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
             est["trajectory"] = chosen[a.name].value
         else:
             if traj_est is None:
-                traj_est, _, _ = analysis.delta_trajectory(design, qp)
+                traj_est, _, _ = closed_loop.delta_trajectory(design, qp)
             est["trajectory"] = traj_est[a.name].value
         d = chosen[a.name]
         tops = analysis.barrier_tops(design, ab)
@@ -137,8 +132,9 @@ def bounds_data(spec: Spec | str | Path, qp: str = "tiny") -> dict:
     return {"agents": out, "team": design_report.team_json(design)}
 
 
-def bounds_report(spec, as_json: bool = False) -> str:
-    data = bounds_data(spec)
+def bounds_report(design: Design, as_json: bool = False) -> str:
+    """What ``tfcbf-gen bounds`` prints (``as_json``: the JSON of :func:`bounds_data`)."""
+    data = bounds_data(design)
     if as_json:
         return to_json(data)
     lines = []
@@ -193,16 +189,16 @@ def bounds_report(spec, as_json: bool = False) -> str:
 # ---------------------------------------------------------------------------- compare
 
 
-def compare_data(spec, qp: str = "tiny") -> dict:
-    """Python (``qp``) vs C (exact QP) closed loops with the same delta: max deviations."""
+def compare_data(design: Design, qp: str = "tiny") -> dict:
+    """Python (``qp``) vs C (exact QP) closed loops of a built spec with the same delta:
+    the largest deviation of every column."""
     import tempfile
 
     import numpy as np
 
     from ..control.sim import simulate as run
-    design = api.build(spec)
     spec = design.spec
-    d = api.deltas(design, "tiny")
+    d = closed_loop.resolve_deltas(design, "tiny")
     py = run(design, {k: v.value for k, v in d.items()}, qp, progress="Python closed loop")
     with tempfile.TemporaryDirectory() as tmp:
         c = c_harness.run_c(design, d, Path(tmp) / "c.csv")

@@ -47,7 +47,7 @@ class Tuning:
     delta: float | None = None  # None: "auto", estimated by [analysis].delta_method
     slack_weight: float = 1e6
     input_weight: tuple[float, ...] | float = 1.0
-    # the per-agent QP constraint (tfcbf_gen.controller): "sampled" (default, one-step
+    # the per-agent QP constraint (tfcbf_gen.control.controller): "sampled" (default, one-step
     # condition of the zero-order-hold loop) or "continuous" (the paper's constraint (CLF))
     constraint: str = "sampled"
     sampled_step: float = 0.5  # theta in (0, 1]: fraction of the one-period ascent demanded
@@ -85,12 +85,17 @@ class Analysis:
     delta_gradient: str = "full"  # "full" dH/dxbar (the paper) | "neighbours" block only
 
 
+#: ``[design].policy``: how ``build`` chooses the values a spec leaves out
+POLICIES = ("auto", "fixed")
+
+
 @dataclass(frozen=True)
 class DesignTargets:
-    """``[design]``: targets of the design step (:mod:`tfcbf_gen.design`); None = default."""
+    """``[design]``: targets of the design step (:mod:`tfcbf_gen.design.auto`); None = default."""
 
     fixed_time: float | None = None  # T_k must not exceed it (default: earliest deadline)
     residual: float | None = None  # eps_k = target_factor V*_k must not exceed it
+    policy: str = "auto"  # "auto": the design step; "fixed": the fixed rules of method.md §1.4
 
 
 @dataclass(frozen=True)
@@ -234,8 +239,10 @@ def parse_spec(text: str, path: str = "<string>") -> Spec:
 
 
 def _design(t: dict) -> DesignTargets:
-    check_keys(t, "design", {"fixed_time", "residual"})
+    check_keys(t, "design", {"fixed_time", "residual", "policy"})
     values = {}
+    if "policy" in t:
+        values["policy"] = choice(t["policy"], "design.policy", POLICIES)
     for key in ("fixed_time", "residual"):
         if key in t and not (isinstance(t[key], str) and choice(t[key], f"design.{key}",
                                                                   ("auto",))):

@@ -1,5 +1,5 @@
 """The ``[safety]`` table: separation between agents and circular obstacles (checked here,
-built into hard CBF rows by :mod:`tfcbf_gen.safety`).
+built into hard CBF rows by :mod:`tfcbf_gen.synthesis.safety`).
 
     [safety]
     min_distance = 0.6                                    # |p_i - p_j| >= 0.6, every pair
@@ -27,7 +27,7 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class Safety:
-    """``[safety]``: hard separation and obstacle constraints (:mod:`tfcbf_gen.safety`)."""
+    """``[safety]``: hard separation and obstacle constraints (:mod:`tfcbf_gen.synthesis.safety`)."""
 
     min_distance: float  # |p_i - p_j| >= min_distance for every pair (0: no pair rows)
     kappa: float  # class-K gain: dh/dt >= -kappa h (each agent takes half of a pair's)

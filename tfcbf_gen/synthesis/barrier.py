@@ -1,7 +1,7 @@
 r"""Barrier synthesis: each agent's task becomes a TFCBF ``H^k(xbar_k, t)`` (Steps A, B, C).
 
 Step A (docs/method.md §1; Lindemann & Dimarogonas, Steps A-C).  Every term ``j`` of the lowered
-task (:mod:`tfcbf_gen.lowering`) gets the barrier
+task (:mod:`tfcbf_gen.synthesis.lowering`) gets the barrier
 
     b_j(xbar, t) = h_j(xbar) - gamma_j(t),
 
@@ -113,7 +113,7 @@ class AgentBarrier:
     h_function: ca.Function  # xbar -> (h_1 .. h_p)
     warnings: tuple[str, ...]
     # (xbar, t, mask) -> (H, dHdx_k, dHdt, L): L = |d2H/dx_k2|_F is the local curvature of H
-    # in the own states, which the sampled-data row of :mod:`tfcbf_gen.controller` takes for
+    # in the own states, which the sampled-data row of :mod:`tfcbf_gen.control.controller` takes for
     # the Lipschitz constant of dH/dx_k over one period; the generated C of a sampled agent
     # evaluates H and its derivatives with it (one pass)
     curvature: ca.Function | None = None
@@ -122,7 +122,7 @@ class AgentBarrier:
     @property
     def p(self) -> int:
         """The number of terms, the paper's ``p_k``.  (The QP's slack weight is
-        ``Tuning.slack_weight``; it is called ``p`` only inside :mod:`tfcbf_gen.qp` and the C
+        ``Tuning.slack_weight``; it is called ``p`` only inside :mod:`tfcbf_gen.control.qp` and the C
         solver, as in the QP's own formula.)"""
         return len(self.terms)
 
@@ -246,32 +246,6 @@ def r_des_of(opts: BarrierOptions, j: int) -> float:
     return opts.r_des[j] if isinstance(opts.r_des, tuple) else opts.r_des
 
 
-def _gamma_parameters(term: Term, r: float, h0: float, p: int, agent: Agent, where: str,
-                      j: int = 0):
-    """(gamma_0, gamma_inf, l) of one term: the rules of docs/method.md §1.4-§1.5."""
-    opts, eta = agent.barrier, agent.tuning.eta
-    r_des = r_des_of(opts, j)
-    gi = opts.gamma_inf_fraction * r
-    if gi <= r_des:
-        raise SpecError(where, f"gamma_inf = {gi:.6g} for '{to_text(term.predicate)}' is not "
-                               f"above the robustness target r_des = {r_des:g} "
-                               f"(sup h = {r:.6g}); raise gamma_inf_fraction or lower r_des")
-    if term.tstar <= 0:
-        return gi, gi, 0.0  # must hold from t = 0: constant gamma
-    if opts.init == "fixed_time":
-        g0 = opts.gamma0_fraction * r
-    else:
-        g0 = min(h0 - math.log(p) / eta - opts.lindemann_margin, gi)
-    if g0 >= gi:
-        return gi, gi, 0.0
-    if opts.gamma == "linear":
-        return g0, gi, 0.0
-    if g0 < r_des:
-        l_min = math.log((gi - g0) / (gi - r_des)) / term.tstar
-        return g0, gi, opts.decay_factor * l_min
-    return g0, gi, 1.0 / term.tstar
-
-
 @dataclass(frozen=True)
 class PreparedAgent:
     """Step A before the gamma parameters: the terms, their predicate functions h_j over
@@ -324,19 +298,10 @@ def prepare_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | N
     return PreparedAgent(names, xs, offsets, own, terms, exprs, hs, h_fn, lo, hi, x0bar, h0, r)
 
 
-def default_gammas(prep: PreparedAgent, agent: Agent) -> list[tuple[float, float, float]]:
-    """(gamma_0, gamma_inf, l) of every term by the fixed rules of docs/method.md §1.4-§1.5."""
-    where = f"agents[{agent.index}].task"
-    return [_gamma_parameters(term, r, float(h0), len(prep.terms), agent, where, j)
-            for j, (term, r, h0) in enumerate(zip(prep.terms, prep.r, prep.h0))]
-
-
-def build_agent(spec: Spec, agent: Agent, tstar_override: dict[int, float] | None = None,
-                prep: PreparedAgent | None = None,
-                gammas: list[tuple[float, float, float]] | None = None) -> AgentBarrier:
-    """Steps A-C of one agent; ``gammas`` (from the design step) replaces the fixed rules."""
-    prep = prep or prepare_agent(spec, agent, tstar_override)
-    gammas = gammas or default_gammas(prep, agent)
+def build_agent(spec: Spec, agent: Agent, prep: PreparedAgent,
+                gammas: list[tuple[float, float, float]]) -> AgentBarrier:
+    """Steps B-C of one agent: its prepared terms with the chosen ``(gamma_0, gamma_inf, l)``
+    of every term (:mod:`tfcbf_gen.design.auto` chooses them) become ``H`` and its derivatives."""
     terms, hs, xs, own = prep.terms, prep.hs, prep.xs, prep.own
     p = len(terms)
     designs, warnings = [], []
@@ -433,11 +398,3 @@ def shared_eventually(spec: Spec) -> dict[str, dict[int, float]]:
             override.setdefault(au.name, {})[iu] = ts
             override.setdefault(av.name, {})[iv] = ts
     return override
-
-
-def build(spec: Spec) -> Design:
-    """Steps A-C for every agent of ``spec`` by the fixed rules above, without the design
-    step.  ``tfcbf_gen.build`` (:func:`tfcbf_gen.api.build`) runs the design step
-    (:mod:`tfcbf_gen.design`) instead; for a spec that gives every value the two agree."""
-    shared = shared_eventually(spec)
-    return Design(spec, tuple(build_agent(spec, a, shared.get(a.name)) for a in spec.agents))

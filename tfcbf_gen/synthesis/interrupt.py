@@ -5,7 +5,7 @@ requested stop") and prints a warning; the caller then saw a failure, retried, a
 with NaN.  :func:`install` (the command line calls it) makes SIGINT also set a flag, and the
 solver wrappers call :func:`check` after every solve, which raises KeyboardInterrupt again
 if the flag is set.  The command line turns it into exit code 130; every output is written
-atomically (:mod:`tfcbf_gen.fsio`), so nothing half-written is left.
+atomically (:mod:`tfcbf_gen.io.fsio`), so nothing half-written is left.
 """
 
 from __future__ import annotations

@@ -9,6 +9,7 @@ conditions (1: no barrier term is active), negative codes are errors (docs/c_api
 from __future__ import annotations
 
 import enum
+import math
 import re
 from importlib import resources
 
@@ -37,3 +38,31 @@ Status.__doc__ = "The C runtime's ``tfcbf_status`` (``TFCBF_<NAME>``) as an IntE
 #: code -> the text ``tfcbf_status_message`` returns
 MESSAGES: dict[int, str] = {int(Status[name]): text for name, text in _TEXTS.items()}
 
+
+# ------------------------------------------------------------------ the QP's data contract
+# The checks the exact QPs run on their weights and box (``tfcbf_qp_check_weights_box`` in
+# runtime/tfcbf_qp.c), shared by the Python solvers (control) and by the generator, which
+# refuses a configuration the trusted C entry would not check (codegen).
+
+
+def _finite(x: float) -> bool:
+    return -math.inf < x < math.inf
+
+
+def check_weights_box(m, q, p, lb, ub, un) -> int:
+    """``tfcbf_qp_check_weights_box``: the checks every exact QP shares, after its rows:
+    finite weights and nominal input, then weights > 0, then a non-empty box."""
+    if not _finite(p):
+        return Status.ERR_NONFINITE
+    for i in range(m):
+        if not (_finite(q[i]) and _finite(un[i])):
+            return Status.ERR_NONFINITE
+    if not p > 0.0:
+        return Status.ERR_WEIGHT
+    for i in range(m):
+        if not q[i] > 0.0:
+            return Status.ERR_WEIGHT
+    for i in range(m):
+        if not lb[i] <= ub[i] or lb[i] >= math.inf or ub[i] <= -math.inf:
+            return Status.ERR_BOUNDS
+    return Status.OK
