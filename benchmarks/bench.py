@@ -36,10 +36,10 @@ if str(ROOT) not in sys.path:
 
 from tfcbf_gen import api
 from tfcbf_gen.harness import run as c_harness
-from tfcbf_gen.codegen import generate as codegen
 from tfcbf_gen.control import sim  # noqa: E402
 from tfcbf_gen.control.controller import Controller  # noqa: E402
-from tfcbf_gen.control.qp import OsqpQP, QPError, solve_tiny  # noqa: E402
+from tfcbf_gen.control.qp import QPError, solve_tiny  # noqa: E402
+from tfcbf_gen.control.qp_reference import OsqpQP  # noqa: E402
 from tfcbf_gen.harness.folder import controller_files
 from tfcbf_gen.io.folders import write_folder
 from tfcbf_gen.io.folders import diff_folder
@@ -60,7 +60,8 @@ PROFILES = {
     "quick": dict(py_runs=1, c_runs=3, c_batches=30, py_passes=1, osqp_batches=5),
 }
 
-# OSQP settings.  Python: tfcbf_gen.control.qp.OsqpQP's defaults (the reference the tool uses).
+# OSQP settings.  Python: tfcbf_gen.control.qp_reference.OsqpQP's defaults (the reference the
+# tool uses).
 # Embedded: codegen cannot polish (polishing is compiled out of the embedded build), so the
 # "tight" build has the Python tolerances without polishing, the "loose" one OSQP-typical
 # embedded settings.  Every other setting is OSQP's default (adaptive rho every 50

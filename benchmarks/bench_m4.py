@@ -21,7 +21,7 @@ double: instructions per step, stack, flash and RAM per controller.
   least 1), the largest relative |dH| and the calls bit-identical in u, eps and H; and the
   C harness's float32 closed loop against its double one: robustness and min H per agent,
   and the largest |du|.  These are the "observed" figures of the README's firmware
-  section; tests/test_firmware.py asserts the tolerances.
+  section; tests/test_firmware_m4.py asserts the tolerances.
 
 Needs arm-none-eabi-gcc, newlib and qemu-system-arm.  Prints one table (two with
 --accuracy).
@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import subprocess
 import sys
 from pathlib import Path
 

@@ -32,7 +32,6 @@ from bench import (BUILD, CSRC, callgrind_ir, parse_lines, record, run, sample_i
                    write_inputs)
 import qpn_family  # noqa: E402
 from tfcbf_gen import api
-from tfcbf_gen.codegen import generate as codegen  # noqa: E402
 from tfcbf_gen.control import safety_step  # noqa: E402
 from tfcbf_gen.harness.folder import controller_files
 from tfcbf_gen.io.folders import write_folder

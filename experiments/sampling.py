@@ -18,7 +18,6 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tfcbf_gen.design import analysis  # noqa: E402
 from tfcbf_gen.api import build  # noqa: E402
 from tfcbf_gen.control.sim import simulate  # noqa: E402
 from tfcbf_gen.spec.load import load_spec  # noqa: E402

@@ -4,7 +4,7 @@ HARD_CASES): the uniform time to reach a level,
     T(V_t) = integral_{V_t}^{inf} dV / (a1 V^(1+1/mu) + a2 V^(1-1/mu) - a3),
 
 by mpmath's tanh-sinh quadrature at 40 significant digits, for the same double-precision
-target ``V_t`` that ``fixedtime.exact_bounds`` uses (``target_factor * V*``, or 0 when
+target ``V_t`` that ``fixedtime_exact.exact_bounds`` uses (``target_factor * V*``, or 0 when
 ``V* = 0``).  The substitutions are those of the module, independent of its code:
 ``s = V^(1/mu)`` on ``V <= 1`` (integrand ``mu s^(mu-1) / f(s^mu)``) and ``u = V^(-1/mu)``
 on ``V >= 1`` (integrand ``mu u^(-mu-1) / f(u^-mu)``), with the interval split
@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from tfcbf_gen.design.fixedtime import exact_bounds  # noqa: E402
+from tfcbf_gen.design.fixedtime_exact import exact_bounds  # noqa: E402
 
 DIGITS = 40
 

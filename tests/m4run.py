@@ -1,6 +1,6 @@
 """Build and run generated controllers on the host and on QEMU's Cortex-M4 (mps2-an386).
 
-Shared by tests/test_firmware.py and benchmarks/bench_m4.py.  The program is
+Shared by tests/test_firmware_m4.py and benchmarks/bench_m4.py.  The program is
 ``tests/c/m4_points.c``: every agent's step on points recorded from the Python closed loop,
 one output line per call (or, with ``measure``, instruction counts and stack per agent).
 The M4 build uses the generated folder's own ``example/startup_mps2_an386.c`` and
@@ -18,7 +18,8 @@ import numpy as np
 
 import cbuild
 from tfcbf_gen.codegen import generate as codegen
-from tfcbf_gen.synthesis.barrier import Design, xbar_map
+from tfcbf_gen.synthesis.barrier import Design
+from tfcbf_gen.synthesis.prepare import xbar_map
 from tfcbf_gen.codegen.firmware import M4_FLAGS, M4_LINK, QEMU_M4
 
 HERE = Path(__file__).resolve().parent

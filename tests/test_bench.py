@@ -68,7 +68,7 @@ def test_bench_m4_runs_and_reports_every_figure(tmp_path):
     """benchmarks/bench_m4.py (the README's firmware table and its "observed" accuracy
     figures) runs end to end on QEMU; its JSON holds every number, positive and finite.
     The targets are reported by the benchmark, not asserted here; the accuracy tolerances
-    are tests/test_firmware.py's."""
+    are tests/test_firmware_m4.py's."""
     out = tmp_path / "m4.json"
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_m4.py"),
                            "--accuracy", "--json", str(out), "--build", str(tmp_path / "b")],

@@ -22,9 +22,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import tfcbf_gen
+
 import cbuild
 from tfcbf_gen import api
-from tfcbf_gen.synthesis import barrier
 from tfcbf_gen.harness import run as c_harness
 from tfcbf_gen.io import columns
 from tfcbf_gen.report import texts as reports
@@ -85,7 +86,7 @@ def _check_contract(data: dict, qp: str, samples: int) -> None:
 @pytest.mark.slow
 def test_paper_example_exact_qp_parity():
     """Python (exact QP) vs C harness over the full 90 s: bit for bit on every column."""
-    data = reports.compare_data(PAPER, "tiny")
+    data = reports.compare_data(tfcbf_gen.build(PAPER), "tiny")
     _check_contract(data, "tiny", PAPER_SAMPLES)
     assert all(data[k] == 0.0 for k in ERRORS), data
     assert data["tolerance"] == 0.0 and data["failed_columns"] == [] and data["passed"] is True
@@ -98,7 +99,7 @@ def test_paper_example_osqp_parity():
     With the paper's constraint at dt = 0.01 this failed (1.66e-2): from t ~ 71.7 s agent
     r1's sampled loop oscillated with period 2 and amplified last-bit differences; with the
     sampled row (the default) it does not oscillate and the spec samples at 0.01 s again."""
-    data = reports.compare_data(PAPER, "osqp")
+    data = reports.compare_data(tfcbf_gen.build(PAPER), "osqp")
     _check_contract(data, "osqp", PAPER_SAMPLES)
     assert all(data[k] <= 1e-5 for k in ERRORS), data
     assert data["passed"] is True
@@ -130,7 +131,7 @@ def test_compare_counts_a_nan_as_a_deviation(monkeypatch, tmp_path):
         return table
 
     monkeypatch.setattr(c_harness, "run_c", poisoned)
-    data = reports.compare_data(spec, "tiny")
+    data = reports.compare_data(tfcbf_gen.build(spec), "tiny")
     assert data["max_abs_state_error"] == math.inf
     assert data["passed"] is False
 
@@ -149,9 +150,9 @@ def test_compare_decides_on_every_column(monkeypatch, tmp_path, column, key):
         col[50] = np.nextafter(col[50], np.inf)
         return table
 
-    assert reports.compare_data(spec, "tiny")["passed"] is True
+    assert reports.compare_data(tfcbf_gen.build(spec), "tiny")["passed"] is True
     monkeypatch.setattr(c_harness, "run_c", nudged)
-    data = reports.compare_data(spec, "tiny")
+    data = reports.compare_data(tfcbf_gen.build(spec), "tiny")
     assert data["passed"] is False and data["failed_columns"] == [key], data
     names = {"u": "max_abs_input_error", "eps": "max_abs_slack_error", "H": "max_abs_H_error",
              "x": "max_abs_state_error", "t": "max_abs_time_error"}

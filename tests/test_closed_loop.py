@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tfcbf_gen.design import fixedtime
+from tfcbf_gen.design import fixedtime_exact, fixedtime_paper
 from tfcbf_gen.control.closed_loop import resolve_deltas
 from tfcbf_gen.design.analysis import fixed_time_bounds
 from builds import build_fixed
@@ -135,10 +135,10 @@ def test_fixed_time_bound_holds_on_the_simulation(path):
         # branch, equal gains), otherwise the exact time to reach the paper's level
         paper = bounds["paper"]
         t = ab.agent.tuning
-        if paper["branch"] == fixedtime.BRANCH_BELOW:
+        if paper["branch"] == fixedtime_paper.BRANCH_BELOW:
             T_paper = paper["T"]
         else:
-            T_paper = fixedtime.time_to_reach(t.alpha, t.beta, t.mu, delta, math.inf,
+            T_paper = fixedtime_exact.time_to_reach(t.alpha, t.beta, t.mu, delta, math.inf,
                                               paper["eps_max"])
         check_level(run, ab, paper["eps_max"], T_paper,
                     f"paper eps_max = {paper['eps_max']:.5g} ({paper['branch']})")

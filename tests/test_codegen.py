@@ -856,7 +856,7 @@ def test_failed_write_leaves_the_folder_untouched(small, small_spec_path, tmp_pa
 
 def test_generate_overwrites_a_previous_folder_exactly(small, small_spec_path, tmp_path, capsys):
     """A successful generation replaces the folder: files an earlier generation wrote and
-    this one does not disappear (a file of the user's makes it refuse: test_hardening_io)."""
+    this one does not disappear (a file of the user's makes it refuse: test_hardening_folders)."""
     out = tmp_path / "small_team"
     shutil.copytree(small.folder, out)
     (out / "stale.o").write_bytes(b"\0")

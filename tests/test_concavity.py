@@ -23,7 +23,7 @@ import pytest
 from builds import build_fixed
 from tfcbf_gen.errors import SpecError
 from tfcbf_gen.report.robustness import _Samples, predicate_robustness
-from tfcbf_gen.spec.load import load_spec, parse_spec
+from tfcbf_gen.spec.load import parse_spec
 from tfcbf_gen.lang.syntax import Always, Eventually, Until
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.lang.expr import Curvature, Scope, analyse
+from tfcbf_gen.lang.curvature import Curvature, Scope, analyse
 from tfcbf_gen.lang.parser import parse_expr
 from tfcbf_gen.spec.load import parse_spec
 

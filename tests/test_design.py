@@ -12,14 +12,15 @@ import math
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
+
+import tfcbf_gen
 
 from tfcbf_gen import api
 from tfcbf_gen.cli import main as cli
-from tfcbf_gen.design import fixedtime
+from tfcbf_gen.design import fixedtime_exact
 from tfcbf_gen.errors import SpecError
-from tfcbf_gen.report.texts import bounds_data, check_report
+from tfcbf_gen.report.texts import bounds_data
 from tfcbf_gen.spec.load import load_spec, parse_spec
 from builds import build_fixed
 
@@ -35,7 +36,7 @@ EXPLICIT = [ROOT / "specs" / "paper_example.toml", ROOT / "specs" / "paper_examp
 def _run(path: Path) -> dict:
     spec = load_spec(path)
     design = api.build(spec)
-    data = bounds_data(spec)
+    data = bounds_data(tfcbf_gen.build(spec))
     traj = api.simulate(design)
     rob = api.robustness(spec, traj)
     return {"spec": spec, "design": design, "bounds": data, "traj": traj,
@@ -82,7 +83,7 @@ def test_every_agent_left_out_has_its_reason_in_json_and_text(results):
 
 def api_bounds_text(spec) -> str:
     from tfcbf_gen.report.texts import bounds_report
-    return bounds_report(spec)
+    return bounds_report(tfcbf_gen.build(spec))
 
 
 @pytest.mark.parametrize("name", FEASIBLE + list(INFEASIBLE))
@@ -147,14 +148,14 @@ def _choices(design, agent):
 
 @pytest.mark.parametrize("name", FEASIBLE)
 def test_designed_gains_meet_their_targets(results, name):
-    """Independent recomputation from fixedtime: V*, T for the designed gains."""
+    """Independent recomputation from fixedtime_exact: V*, T for the designed gains."""
     r = results[name]
     for ab in r["design"].agents:
         ad = r["design"].report.agent(ab.agent.name)
         t = ab.agent.tuning
-        v = fixedtime.ultimate_bound(t.alpha, t.beta, t.mu, ad.delta_design)
+        v = fixedtime_exact.ultimate_bound(t.alpha, t.beta, t.mu, ad.delta_design)
         assert 1.1 * v <= 0.8 * ad.residual * (1 + 1e-9)
-        T = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, ad.delta_design, 1.1).T
+        T = fixedtime_exact.exact_bounds(t.alpha, t.beta, t.mu, ad.delta_design, 1.1).T
         assert T <= ad.fixed_time * (1 + 1e-9)
         # every deadline term's gamma reaches residual + r_des at t*
         for d in ab.terms:
@@ -188,7 +189,6 @@ def test_values_the_spec_gives_are_kept():
 
 def test_explicit_spec_builds_by_the_fixed_rules():
     """paper_example.toml gives every value: the design step changes nothing."""
-    from tfcbf_gen.synthesis import barrier
     spec = load_spec(ROOT / "specs" / "paper_example.toml")
     fixed, designed = build_fixed(spec), api.build(spec)
     for a, b in zip(fixed.agents, designed.agents):
@@ -213,7 +213,7 @@ def test_targets_from_the_design_table():
     for ab in d.agents:
         t = ab.agent.tuning
         ad = d.report.agent(ab.agent.name)
-        assert fixedtime.exact_bounds(t.alpha, t.beta, t.mu, ad.delta_design).T <= 3.0
+        assert fixedtime_exact.exact_bounds(t.alpha, t.beta, t.mu, ad.delta_design).T <= 3.0
 
 
 def test_per_predicate_desired_robustness():

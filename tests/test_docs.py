@@ -16,6 +16,7 @@ from pathlib import Path
 
 from tfcbf_gen.models import dynamics as models
 from tfcbf_gen.spec import load as spec
+from tfcbf_gen.spec.types import Analysis, Coupling, DesignTargets
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -30,9 +31,10 @@ def _documented(key: str) -> bool:
 
 def _accepted_keys() -> set[str]:
     keys = set(spec._TOP_KEYS) | spec._TUNING_KEYS | spec._BARRIER_KEYS | spec._AGENT_KEYS
-    keys |= {f.name for f in dataclasses.fields(spec.Analysis)} - {"domain_lower", "domain_upper"}
+    keys |= {f.name for f in dataclasses.fields(Analysis)} - {"domain_lower", "domain_upper"}
     keys |= {"domain", "lower", "upper", "horizon", "dt", "integrator"}
-    keys |= {f.name for f in dataclasses.fields(spec.Coupling)}
+    keys |= {f.name for f in dataclasses.fields(Coupling)}
+    keys |= {f.name for f in dataclasses.fields(DesignTargets)}
     for params in models.BUILTIN_PARAMS.values():
         keys |= set(params)
     return keys

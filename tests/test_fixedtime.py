@@ -1,4 +1,5 @@
-"""Tests of tfcbf_gen.design.fixedtime: the paper's closed forms, their errata and the exact bounds.
+"""Tests of tfcbf_gen.design.fixedtime_paper and tfcbf_gen.design.fixedtime_exact: the
+paper's closed forms, their errata and the exact bounds.
 
 Every time bound is checked against an independent ODE integration of the comparison
 system ``Vdot = -a1 V^b1 - a2 V^b2 + a3`` (scipy ``solve_ivp``, DOP853, rtol 1e-11).
@@ -12,11 +13,12 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from tfcbf_gen.design.fixedtime import (BRANCH_ABOVE, BRANCH_BELOW, BRANCH_EQUAL,
-                                        BRANCH_NONPOSITIVE, corrected_equality_branch,
-                                        corrected_first_branch, design_gains, equality_branch,
-                                        exact_bounds, paper_bounds, paper_branch, time_to_reach,
-                                        ultimate_bound)
+from tfcbf_gen.design.fixedtime_exact import (design_gains, exact_bounds, time_to_reach,
+                                              ultimate_bound)
+from tfcbf_gen.design.fixedtime_paper import (BRANCH_ABOVE, BRANCH_BELOW, BRANCH_EQUAL,
+                                              BRANCH_NONPOSITIVE, corrected_equality_branch,
+                                              corrected_first_branch, equality_branch,
+                                              paper_bounds, paper_branch)
 
 CASE_A = (1.0, 1.0, 4.0, 0.9741)  # alpha, beta, mu, delta  (paper, Section IV)
 CASE_B = (0.4, 0.4, 4.0, 0.9713)

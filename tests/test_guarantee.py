@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from tfcbf_gen.design import fixedtime
+from tfcbf_gen.design import fixedtime_exact
 from tfcbf_gen.design.analysis import fixed_time_bounds, guarantee
 from builds import build_fixed
 from tfcbf_gen.spec.load import parse_spec
@@ -104,7 +104,7 @@ def test_bounds_report_the_verdict_of_their_own_T_and_level(ab):
     t = a.agent.tuning
     x0bar = np.concatenate([np.asarray(design.spec.agent(n).x0) for n in a.neighbours])
     V0 = max(0.0, -a.evaluate(x0bar, 0.0)[0])
-    T0 = fixedtime.time_to_reach(t.alpha, t.beta, t.mu, 0.5, V0, b["exact"]["target"])
+    T0 = fixedtime_exact.time_to_reach(t.alpha, t.beta, t.mu, 0.5, V0, b["exact"]["target"])
     assert b["guarantee"] == guarantee(a, b["exact"]["T"], b["exact"]["target"],
                                        min(T0, b["exact"]["T"]))
     assert b["guarantee"]["T_from_x0"] <= b["guarantee"]["T"]

@@ -22,11 +22,9 @@ from hypothesis import given, settings, strategies as st
 
 import cbuild
 from tfcbf_gen import api
-from tfcbf_gen.codegen import generate as codegen
 from tfcbf_gen.io import folders
 from tfcbf_gen.control import qp
 from builds import build_fixed
-from tfcbf_gen.synthesis.barrier import BIG
 from tfcbf_gen.control.controller import Controller
 from tfcbf_gen.errors import SpecError
 from tfcbf_gen.spec.load import parse_spec

@@ -1,5 +1,5 @@
-"""Tests of the per-agent QP: tfcbf_gen.control.qp (exact solver, OSQP reference) and the C runtime
-(tfcbf_qp.c, tfcbf_status.c).
+"""Tests of the per-agent QP: tfcbf_gen.control.qp (exact solver), tfcbf_gen.control.qp_reference
+(OSQP reference, KKT check) and the C runtime (tfcbf_qp.c, tfcbf_status.c).
 
 What is checked, on 100,002 random instances (16,667 for each m = 1..6) of a deliberately
 hostile family (scales 1e-8 .. 1e6 mixed within one instance, a = 0 and a_i = 0, c <= 0,
@@ -37,9 +37,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import cbuild
-from tfcbf_gen.control import qp
+from tfcbf_gen.control import qp, qp_reference
 from tfcbf_gen.spec import validate
-from tfcbf_gen.control.qp import OsqpQP, QPError, kkt_residuals, make_qp, objective, solve_tiny
+from tfcbf_gen.control.qp import QPError, solve_tiny
+from tfcbf_gen.control.qp_reference import OsqpQP, kkt_residuals, make_qp, objective
 from tfcbf_gen.spec.load import load_spec
 
 INF = math.inf
@@ -236,13 +237,13 @@ def test_fixed_input_and_duplicate_breakpoints():
     s = solve_tiny(a, 3.0, 1.0, 1e6, lb, ub)
     assert s.u.tolist() == [0.5, 1.0, 1.0, 0.0]
     assert s.eps == pytest.approx(0.5, rel=1e-12)
-    assert qp.kkt_residual(s, a, 3.0, 1.0, 1e6, lb, ub) < 1e-15
+    assert qp_reference.kkt_residual(s, a, 3.0, 1.0, 1e6, lb, ub) < 1e-15
 
 
 def test_overflowing_breakpoint_is_ignored():
     a, q = [1e-300, 1.0], [1e10, 1.0]
     s = solve_tiny(a, 0.5, q, 1.0, -1.0, 1.0)
-    assert math.isfinite(s.lam) and qp.kkt_residual(s, a, 0.5, q, 1.0, -1.0, 1.0) < 1e-15
+    assert math.isfinite(s.lam) and qp_reference.kkt_residual(s, a, 0.5, q, 1.0, -1.0, 1.0) < 1e-15
 
 
 BAD_INPUTS = [
@@ -317,7 +318,7 @@ def test_kkt_property(data):
     lb = [min(x) for x in bounds]
     ub = [max(x) for x in bounds]
     s = solve_tiny(a, c, q, p, lb, ub, un)
-    assert qp.kkt_residual(s, a, c, q, p, lb, ub, un) <= 1e-10
+    assert qp_reference.kkt_residual(s, a, c, q, p, lb, ub, un) <= 1e-10
 
 
 # ---------------------------------------------------------------------------------------

@@ -6,7 +6,8 @@ import pytest
 
 from builds import build_fixed
 from tfcbf_gen.control.controller import Controller
-from tfcbf_gen.control.qp import OsqpQP, solve_tiny
+from tfcbf_gen.control.qp import solve_tiny
+from tfcbf_gen.control.qp_reference import OsqpQP
 from tfcbf_gen.control.sim import simulate
 from tfcbf_gen.spec.load import load_spec
 

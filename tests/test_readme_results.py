@@ -29,8 +29,8 @@ import pytest
 
 from test_closed_loop import PAPER, PAPER_04, paper_run
 from test_references import paper_omni_g
-from tfcbf_gen.design import fixedtime
-from tfcbf_gen.design.analysis import fixed_time_bounds, guarantee
+from tfcbf_gen.design import fixedtime_exact, fixedtime_paper
+from tfcbf_gen.design.analysis import fixed_time_bounds
 from builds import build_fixed
 from tfcbf_gen.report.robustness import robustness
 from tfcbf_gen.control.sim import simulate
@@ -293,12 +293,14 @@ def test_claim_paper_closed_forms_and_contract_note():
     """"for delta = 0.9741, alpha = beta = 1: eps_max = 0.48705; for 0.9713 and 0.4: 13.106,
     printed as 13.09 without its minus sign" and "5.59 s is the time to 0.487, the time to
     0.5268 = 1.1 V* is 4.674 s"."""
-    check_number("0.48705", fixedtime.paper_bounds(1.0, 1.0, 4.0, 0.9741).eps_max, "eps_max 1")
-    check_number("13.106", fixedtime.paper_bounds(0.4, 0.4, 4.0, 0.9713).eps_max, "eps_max 0.4")
-    e = fixedtime.exact_bounds(1.0, 1.0, 4.0, 0.9741, 1.1)
+    check_number("0.48705", fixedtime_paper.paper_bounds(1.0, 1.0, 4.0, 0.9741).eps_max,
+                 "eps_max 1")
+    check_number("13.106", fixedtime_paper.paper_bounds(0.4, 0.4, 4.0, 0.9713).eps_max,
+                 "eps_max 0.4")
+    e = fixedtime_exact.exact_bounds(1.0, 1.0, 4.0, 0.9741, 1.1)
     check_number("0.5268", e.target, "1.1 V*")
     check_number("4.674", e.T, "T to 1.1 V*")
-    check_number("5.59", fixedtime.time_to_reach(1.0, 1.0, 4.0, 0.9741, math.inf, 0.487),
+    check_number("5.59", fixedtime_exact.time_to_reach(1.0, 1.0, 4.0, 0.9741, math.inf, 0.487),
                  "T to 0.487")
 
 

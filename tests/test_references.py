@@ -35,7 +35,6 @@ import math
 import numpy as np
 import pytest
 
-import cbuild
 from tfcbf_gen import api
 from tfcbf_gen.harness import run as c_harness
 from builds import build_fixed

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import tfcbf_gen
+
 from tfcbf_gen import api
 from tfcbf_gen.errors import SpecError
 from tfcbf_gen.report.robustness import robustness
@@ -111,7 +113,7 @@ def test_swap_keeps_separation_and_clearance(path):
 @pytest.mark.parametrize("path", [SWAP, OMNI])
 def test_swap_c_bit_identical(path):
     from tfcbf_gen.report.texts import compare_data
-    data = compare_data(path)
+    data = compare_data(tfcbf_gen.build(path))
     assert data["max_abs_state_error"] == 0.0
     assert data["max_abs_input_error"] == 0.0
     assert data["max_abs_H_error"] == 0.0
@@ -169,15 +171,15 @@ def test_spec_without_safety_copies_no_safety_runtime():
 
 def test_bounds_claims_no_task_guarantee_under_safety():
     from tfcbf_gen.report.texts import bounds_data, check_report
-    data = bounds_data(SWAP)
+    data = bounds_data(tfcbf_gen.build(SWAP))
     for name, e in data["agents"].items():
         assert e["guarantee"]["satisfaction_guaranteed"] is False
         assert "satisfaction_guaranteed_without_safety" in e["guarantee"]
         assert e["safety"]["guaranteed"] is True  # single integrators, kappa dt = 0.02
         assert len(e["safety"]["rows"]) == 4
-    omni = bounds_data(OMNI)
+    omni = bounds_data(tfcbf_gen.build(OMNI))
     assert all(e["safety"]["guaranteed"] is False for e in omni["agents"].values())
-    assert "4 hard rows" in check_report(SWAP)
+    assert "4 hard rows" in check_report(tfcbf_gen.build(SWAP))
 
 
 def test_paths_figure_draws_obstacles_and_violations(tmp_path):
@@ -188,8 +190,8 @@ def test_paths_figure_draws_obstacles_and_violations(tmp_path):
     spec = parse_spec(TEXT)
     import matplotlib
     matplotlib.use("Agg")
-    from tfcbf_gen.report import plots
-    fig = plots._paths(traj.t, plots._read(traj, spec)[1], 2.0, (), spec.safety)
+    from tfcbf_gen.report import plot_paths, plots
+    fig = plot_paths.paths_figure(traj.t, plots._read(traj, spec)[1], 2.0, (), spec.safety)
     labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
     assert "obstacle" in labels
     assert any(l.startswith("safety violated") for l in labels)

@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import tfcbf_gen
+
 from tfcbf_gen import api
 from tfcbf_gen.control import controller
 from tfcbf_gen.control import sim
@@ -178,7 +180,7 @@ def test_python_and_c_closed_loops_are_bit_identical(path, monkeypatch, tmp_path
     import cbuild
     monkeypatch.setenv("TFCBF_CACHE", str(cbuild.tfcbf_cache_dir()))
     from tfcbf_gen.report import texts as reports
-    data = reports.compare_data(path)
+    data = reports.compare_data(tfcbf_gen.build(path))
     assert data["max_abs_state_error"] == 0.0 and data["max_abs_input_error"] == 0.0
 
 
@@ -186,7 +188,7 @@ def test_the_guarantee_check_fails_when_a3_is_replaced_by_delta():
     """On the conflict spec the slack lets agent a's H fall far below the continuous-time
     level; the sampled statement accounts for it through a3, and the check of the test above
     fails when a3 is dropped (delta used instead)."""
-    from tfcbf_gen.design import fixedtime
+    from tfcbf_gen.design import fixedtime_exact
     spec = load_spec(ROOT / "tests" / "specs" / "conflict.toml")
     design = build_fixed(spec)
     delta = {k: v.value for k, v in api.deltas(design).items()}
@@ -196,7 +198,7 @@ def test_the_guarantee_check_fails_when_a3_is_replaced_by_delta():
     after = traj.H["a"][traj.t >= g["T"]]
     assert g["guaranteed"] and np.all(after >= -g["level"])
     t = ab.agent.tuning
-    wrong = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, delta["a"])
+    wrong = fixedtime_exact.exact_bounds(t.alpha, t.beta, t.mu, delta["a"])
     assert g["a3"] > delta["a"]
     assert np.any(traj.H["a"][traj.t >= wrong.T] < -wrong.target)
 
@@ -244,7 +246,7 @@ def test_check_and_bounds_warn_for_the_continuous_row(tmp_path, capsys, monkeypa
     path.write_text(text.replace("[analysis]", fixed + "[analysis]", 1))
     assert cli.main(["check", str(path)]) == 0
     assert "constraint continuous" in capsys.readouterr().out
-    data = reports.bounds_data(path)
+    data = reports.bounds_data(tfcbf_gen.build(path))
     for name, e in data["agents"].items():
         assert e["constraint"] == "continuous"
         assert e["sampled_loop"]["chatter"]["alternating_fraction"] > LIMIT_FRACTION

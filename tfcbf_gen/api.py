@@ -19,7 +19,8 @@ from typing import Mapping
 
 from .design import analysis
 from .errors import TfcbfError
-from .spec.load import Spec, load_spec
+from .spec.load import load_spec
+from .spec.types import Spec
 from .synthesis import barrier
 
 __all__ = ["load_spec", "build", "deltas", "simulate", "generate", "robustness", "DeltaLike"]

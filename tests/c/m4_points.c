@@ -1,7 +1,7 @@
 /*
  * m4_points.c - runs every agent's step of a generated team on recorded points and prints
  * one line per call, "<agent> <t> <status> <u_0> ... <eps> <H>" (%.17g); used by
- * tests/test_firmware.py on the host and on QEMU's mps2-an386, and by
+ * tests/test_firmware_m4.py on the host and on QEMU's mps2-an386, and by
  * benchmarks/bench_m4.py.
  *
  * With -DM4_MEASURE (Cortex-M only) it prints instead, per agent,

@@ -18,7 +18,7 @@ from ..io.folders import diff_folder, write_folder
 from ..report import texts as reports
 from ..io import columns as schema
 from ..errors import CheckFailed, SpecError, TfcbfError
-from ..spec.load import Spec
+from ..spec.types import Spec
 
 
 def _print(text: str = "") -> None:

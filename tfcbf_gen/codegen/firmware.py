@@ -13,16 +13,14 @@ for QEMU's Cortex-M4 board ``mps2-an386``; ``example/Makefile`` has both builds.
 
 from __future__ import annotations
 
-import math
 from typing import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from string import Template
 
-import numpy as np
 
 from . import buildflags
-from ..synthesis.barrier import Design, xbar_map
+from ..synthesis.barrier import Design
 from .cfloat import c_real
 
 #: per agent, the step inputs ``(t, xbar)`` the example calls the step with, recorded by the

@@ -27,7 +27,8 @@ from .. import __version__
 from . import buildflags
 from . import firmware
 from ..synthesis.status import MESSAGES, Status, check_weights_box
-from ..synthesis.barrier import AgentBarrier, Design, xbar_map
+from ..synthesis.barrier import AgentBarrier, Design
+from ..synthesis.prepare import xbar_map
 from .cfloat import MATH_MACROS, c_real, float_clean
 from ..errors import SpecError
 from ..io.jsonio import to_json
@@ -36,7 +37,7 @@ from ..synthesis.plant import plant_function
 from ..synthesis.safety import SafetyRows, build_rows
 
 if TYPE_CHECKING:  # pragma: no cover
-    from ..spec.load import Agent
+    from ..spec.types import Agent
 
 
 class DeltaLike(Protocol):

@@ -57,12 +57,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..synthesis.barrier import AgentBarrier
-from ..design.fixedtime import rho  # noqa: F401 - also controller.rho, as before
+from ..design.fixedtime_paper import rho  # noqa: F401 - also controller.rho, as before
 from ..errors import TfcbfError
 from ..synthesis.fastfn import Evaluator
 from ..models.dynamics import dynamics_function
 from .qp import (STATUS_ERR_NONFINITE, STATUS_ERR_OVERFLOW, STATUS_ERR_TIME, STATUS_MESSAGES,
-                 QPError, make_qp)
+                 QPError)
+from .qp_reference import make_qp
 from ..synthesis.status import Status
 
 STATUS_OK = Status.OK

@@ -9,7 +9,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..synthesis.barrier import Design, xbar_map
+from ..synthesis.barrier import Design
+from ..synthesis.prepare import xbar_map
 from ..synthesis.fastfn import Evaluator
 from ..synthesis.plant import plant_function
 from ..synthesis.safety import build_rows

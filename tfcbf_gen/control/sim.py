@@ -18,21 +18,21 @@ operation order; :func:`tfcbf_gen.report.texts.compare_data` (``tfcbf-gen compar
 from __future__ import annotations
 
 import math
-import sys
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..io import columns as schema
-from ..synthesis.barrier import Design, xbar_map
+from ..synthesis.barrier import Design
+from ..synthesis.prepare import xbar_map
 from .controller import Controller
 from ..synthesis.fastfn import Evaluator
 from ..synthesis.plant import plant_function  # noqa: F401 - also sim.plant_function, as before
 from ..io.progress import Progress
 from ..errors import Diverged
 from .qp import QPError
-from ..spec.load import Spec
+from ..spec.types import Spec
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,8 @@ last bits across platforms, so generated code is reproducible.
 
 Checks: the rho condition (the paper's remark after Theorem 1 and docs/method.md §4), and joint
 non-emptiness of every mode (docs/method.md §1.4 rule 5).  The fixed-time numbers come from
-:mod:`tfcbf_gen.design.fixedtime`.
+:mod:`tfcbf_gen.design.fixedtime_paper` and
+:mod:`tfcbf_gen.design.fixedtime_exact`.
 """
 
 from __future__ import annotations
@@ -28,11 +29,12 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from . import fixedtime
-from ..synthesis.barrier import AgentBarrier, Design, domain_box, stacked_symbols
-from .fixedtime import rho
+from . import fixedtime_exact, fixedtime_paper
+from ..synthesis.barrier import AgentBarrier, Design
+from ..synthesis.prepare import domain_box, stacked_symbols
+from .fixedtime_paper import rho
 from ..synthesis.optim import Maximiser, maximise
-from ..errors import SpecError, TfcbfError
+from ..errors import TfcbfError
 from ..io.progress import Progress
 from ..lang.expr import CasadiBackend, evaluate
 from ..lang.printer import to_text
@@ -221,8 +223,8 @@ def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
     t = ab.agent.tuning
     an = design.spec.analysis
     try:
-        paper = fixedtime.paper_bounds(t.alpha, t.beta, t.mu, delta, an.k)
-        exact = fixedtime.exact_bounds(t.alpha, t.beta, t.mu, delta, an.target_factor)
+        paper = fixedtime_paper.paper_bounds(t.alpha, t.beta, t.mu, delta, an.k)
+        exact = fixedtime_exact.exact_bounds(t.alpha, t.beta, t.mu, delta, an.target_factor)
     except (OverflowError, ValueError) as exc:
         raise TfcbfError(f"agent {ab.agent.name}: the fixed-time bounds for alpha = {t.alpha:g}, "
                          f"beta = {t.beta:g}, mu = {t.mu:g}, delta = {delta:g} cannot be "
@@ -232,10 +234,10 @@ def fixed_time_bounds(design: Design, ab: AgentBarrier, delta: float) -> dict:
     # the comparison from the actual start V_k(0) = max(0, -H(xbar_0, 0)) (Lemma 1, eq. (int))
     x0bar = np.concatenate([np.asarray(design.spec.agent(n).x0) for n in ab.neighbours])
     V0 = max(0.0, -ab.evaluate(x0bar, 0.0)[0])
-    T0 = fixedtime.time_to_reach(t.alpha, t.beta, t.mu, delta, V0, exact.target)
+    T0 = fixedtime_exact.time_to_reach(t.alpha, t.beta, t.mu, delta, V0, exact.target)
     out["guarantee"] = guarantee(ab, exact.T, exact.target, min(T0, exact.T))
-    if paper.branch == fixedtime.BRANCH_ABOVE:
-        corr = fixedtime.corrected_first_branch(t.alpha, t.beta, t.mu, delta, an.k)
+    if paper.branch == fixedtime_paper.BRANCH_ABOVE:
+        corr = fixedtime_paper.corrected_first_branch(t.alpha, t.beta, t.mu, delta, an.k)
         out["paper_corrected"] = {"T": corr.T, "eps_max": corr.D_bound, "k": an.k,
                                   "note": "eq. (T) first branch corrected (docs/method.md §5.2)"}
     return out

@@ -28,7 +28,7 @@ A value the spec gives is kept (and checked by ``bounds``); a value left out or 
 7. **mu** = 4 (the paper's value), **alpha = beta = s**: the largest of ``s_eps``
    (``1.1 V*(s) <= 0.8 eps``, Lemma 1 eq. (fx) with ``a3 = delta``; 0.8 leaves a guaranteed
    margin of ``0.2 eps``), ``s_T`` (exact uniform ``T(s) <= 0.95 fixed_time``, default the
-   earliest positive deadline; :func:`fixedtime.design_gains`) and ``1.25 s_rho``, where
+   earliest positive deadline; :func:`fixedtime_exact.design_gains`) and ``1.25 s_rho``, where
    ``s_rho = max_t (delta - dH/dt) / (H_max^{1+1/mu} + H_max^{1-1/mu})`` is the gain at which
    the rho condition with delta (the remark after Theorem 1, eq. (rho)) holds with zero
    margin at the top of the barrier (``H`` does not depend on alpha, beta: the tops are
@@ -60,12 +60,13 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from . import fixedtime
+from . import fixedtime_exact
 from . import fixed
-from ..synthesis.barrier import AgentBarrier, Design, PreparedAgent, build_agent, r_des_of
+from ..synthesis.barrier import AgentBarrier, Design, build_agent
+from ..synthesis.prepare import PreparedAgent, r_des_of
 from ..errors import TfcbfError
 from ..models.dynamics import dynamics_function
-from ..spec.load import Agent, Spec
+from ..spec.types import Agent, Spec
 from ..synthesis.team import Conflict, conflicts, joint_room
 
 #: ``(designed team) -> {agent: the delta measured along its closed loop}`` (rule 8)
@@ -232,7 +233,7 @@ def _gains(agent: Agent, ad_tops, delta: float, eps: float, T_target: float, fac
     level = LEVEL_SHARE * eps
     v = level / factor
     s_eps = delta / (v ** (1 + 1 / mu) + v ** (1 - 1 / mu)) if delta > 0 else 0.0
-    s_et = fixedtime.design_gains(mu, delta, level, T_SHARE * T_target, factor)[0]
+    s_et = fixedtime_exact.design_gains(mu, delta, level, T_SHARE * T_target, factor)[0]
     cands = [(s_eps, f"level target_factor V* <= {LEVEL_SHARE:g} residual = {level:.4g}"),
              (s_et if s_et > s_eps * (1 + 1e-9) else 0.0,
               f"uniform fixed time T <= {T_target:.4g} s"),

@@ -10,8 +10,8 @@ import math
 from ..errors import SpecError
 from ..lang.printer import to_text
 from ..synthesis.lowering import Term
-from ..spec.load import Agent
-from ..synthesis.barrier import PreparedAgent, r_des_of
+from ..spec.types import Agent
+from ..synthesis.prepare import PreparedAgent, r_des_of
 
 
 def term_gamma(term: Term, r: float, h0: float, p: int, agent: Agent, where: str,

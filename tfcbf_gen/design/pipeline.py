@@ -13,9 +13,10 @@ the design (the closed loop the "auto" policy may need comes in as ``trajectory_
 
 from __future__ import annotations
 
-from ..spec.load import POLICIES, Spec
+from ..spec.types import POLICIES, Spec
 from ..errors import TfcbfError
-from ..synthesis.barrier import Design, build_agent, prepare_agent, shared_eventually
+from ..synthesis.barrier import Design, build_agent
+from ..synthesis.prepare import prepare_agent, shared_eventually
 from . import auto, fixed
 
 

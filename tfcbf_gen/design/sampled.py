@@ -3,8 +3,8 @@ r"""What the fixed-time result gives for the *sampled* loop at the spec's period
 The continuous-time result (the paper's Theorem 1 with Proposition 1; docs/method.md §5.3) rests
 on ``dH/dt >= -rho(H) - a3`` along the flow, with ``a3 = delta``; then ``V = -H`` obeys
 ``dV/dt <= -rho(V) + a3`` and reaches ``V_t = 1.1 V*`` within the uniform time ``T(V_t)``
-(:func:`tfcbf_gen.design.fixedtime.exact_bounds`).  A sampled loop only acts at ``t_i = i dt``, so
-the argument is redone on the samples ``H_i = H(x(t_i), t_i)``:
+(:func:`tfcbf_gen.design.fixedtime_exact.exact_bounds`).  A sampled loop only acts at
+``t_i = i dt``, so the argument is redone on the samples ``H_i = H(x(t_i), t_i)``:
 
 1. *One-step rate.*  Along the simulated sampled loop the realised rate
    ``r_i = (H_{i+1} - H_i) / dt + rho(H_i)`` is measured; ``a3_s = max(delta, max_i -r_i)``
@@ -32,8 +32,8 @@ import math
 
 import numpy as np
 
-from . import fixedtime
-from .fixedtime import rho
+from . import fixedtime_exact
+from .fixedtime_paper import rho
 
 GRID = 2001  # points of the 1-D minimisation in condition 3
 
@@ -66,7 +66,7 @@ def sampled_guarantee(ab, delta: float, t: np.ndarray, H: np.ndarray, dt: float)
     r = [(H[i + 1] - H[i]) / dt + rho(float(H[i]), alpha, beta, g1, g2)
          for i in np.flatnonzero(ok)]
     a3 = max(delta, max((-x for x in r), default=-math.inf))
-    ex = fixedtime.exact_bounds(alpha, beta, mu, a3)
+    ex = fixedtime_exact.exact_bounds(alpha, beta, mu, a3)
     fin = H[np.isfinite(H)]
     V_0 = float(max(-fin.min(), 0.0)) if fin.size else 0.0
     H_top = float(fin.max()) if fin.size else 0.0

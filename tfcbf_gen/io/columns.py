@@ -56,7 +56,7 @@ def columns(agents: Iterable[tuple[str, int, int]]) -> list[str]:
 
 
 def spec_columns(spec) -> list[str]:
-    """The header of a trajectory of ``spec`` (a :class:`tfcbf_gen.spec.load.Spec`)."""
+    """The header of a trajectory of ``spec`` (a :class:`tfcbf_gen.spec.types.Spec`)."""
     return columns((a.name, a.model.n, a.model.m) for a in spec.agents)
 
 

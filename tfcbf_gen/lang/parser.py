@@ -27,76 +27,15 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
 
 from ..errors import Location, SpecError
 from .syntax import (AgentRef, Always, BinOp, Call, Eventually, Expr, Index, Interval, Name,
                      Neg, Num, Predicate, Psi, Task, Until, Vector, children)
+from .tokens import REFUSED, WORDS_REFUSED, Token, tokenize
 
 MAX_TEXT = 65_536  # characters in one formula or expression
 MAX_DEPTH = 64  # nesting of parentheses, calls, brackets and unary minus
 MAX_TREE_DEPTH = 200  # depth of the resulting tree (long chains such as a + b + c + ...)
-
-_TOKEN = re.compile(
-    r"""
-    (?P<ws>\s+)
-  | (?P<num>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)
-  | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
-  | (?P<op><=|>=|==|!=|->|=>|<->|\*\*|&&|\|\||[-+*/^()\[\],.&|<>!~=])
-    """,
-    re.VERBOSE,
-)
-
-# Tokens that are lexed only to be refused with a precise message.
-_REFUSED = {
-    "!": "negation is outside the supported STL fragment (the paper's Section II-D); "
-         "state the complement as a predicate instead",
-    "~": "negation is outside the supported STL fragment (the paper's Section II-D); "
-         "state the complement as a predicate instead",
-    "|": "disjunction is outside the supported STL fragment; only conjunction '&' is supported",
-    "||": "disjunction is outside the supported STL fragment; only conjunction '&' is supported",
-    "&&": "write a conjunction as a single '&'",
-    "->": "implication is outside the supported STL fragment",
-    "=>": "implication is outside the supported STL fragment",
-    "<->": "equivalence is outside the supported STL fragment",
-    "<": "strict inequalities are not supported; use '<=' or '>='",
-    ">": "strict inequalities are not supported; use '<=' or '>='",
-    "==": "equality predicates are not supported; use '<=' and '>=' (two predicates joined by &)",
-    "=": "'=' is not an operator; predicates use '<=' or '>='",
-    "!=": "'!=' is outside the supported STL fragment",
-    "**": "powers are written with '^'",
-}
-_WORDS_REFUSED = {
-    "not": _REFUSED["!"],
-    "or": _REFUSED["|"],
-    "and": "write a conjunction as '&'",
-    "implies": _REFUSED["->"],
-}
-
-
-@dataclass(frozen=True)
-class Token:
-    kind: str  # "num", "name", "op", "end"
-    text: str
-    start: int
-    end: int
-
-
-def tokenize(text: str, where: str) -> list[Token]:
-    tokens: list[Token] = []
-    pos, n = 0, len(text)
-    while pos < n:
-        m = _TOKEN.match(text, pos)
-        if m is None:
-            raise SpecError(Location(where, text, pos, pos + 1),
-                            f"unexpected character {text[pos]!r}")
-        kind = m.lastgroup
-        assert kind is not None
-        if kind != "ws":
-            tokens.append(Token(kind, m.group(), m.start(), m.end()))
-        pos = m.end()
-    tokens.append(Token("end", "", n, n))
-    return tokens
 
 
 class _Parser:
@@ -139,10 +78,10 @@ class _Parser:
         raise self.error(tok, f"expected {text!r} {context}, found {found}")
 
     def refuse_if_known(self, tok: Token) -> None:
-        if tok.kind == "op" and tok.text in _REFUSED:
-            raise self.error(tok, _REFUSED[tok.text])
-        if tok.kind == "name" and tok.text in _WORDS_REFUSED:
-            raise self.error(tok, _WORDS_REFUSED[tok.text])
+        if tok.kind == "op" and tok.text in REFUSED:
+            raise self.error(tok, REFUSED[tok.text])
+        if tok.kind == "name" and tok.text in WORDS_REFUSED:
+            raise self.error(tok, WORDS_REFUSED[tok.text])
 
     def enter(self, tok: Token) -> None:
         self.depth += 1

@@ -63,7 +63,7 @@ def task_regions(design: "Design", t: np.ndarray,
 def _agent_regions(design, ab: "AgentBarrier", t, states) -> list[Region]:
     import casadi as ca
 
-    from ..synthesis.barrier import stacked_symbols
+    from ..synthesis.prepare import stacked_symbols
     from ..lang.expr import CasadiBackend, evaluate
 
     spec, agent = design.spec, ab.agent

@@ -12,14 +12,15 @@ writes into ``DIR``
   a spec: the columns ``A.x0``, ``A.x1``), start (circle) and end (square) markers, heading
   triangles every ``heading_every`` seconds for robots with an orientation state (the
   omnidirectional model's ``theta``), equal axes (the paper's Fig. 2); with a design, the
-  task regions of :mod:`tfcbf_gen.report.plot_tasks` (goal discs, and relative discs at t*).
+  task regions of :mod:`tfcbf_gen.report.plot_tasks` (goal discs, and relative discs at t*);
+  drawn by :mod:`tfcbf_gen.report.plot_paths`.
 * ``inputs.png``: the inputs of each agent over time; the y-range leaves out the extreme
   0.5 % at each end (early spikes would squash the rest), and says so with the peak.
 * ``slack.png``: the slack ``eps_k`` of each agent over time.
 
 Without a spec (a CSV alone) the agents are found from the column names and every figure
 shows what the columns allow.  Matplotlib is used through its object API with the Agg
-canvas (no pyplot, no global backend switch, never a window); every file is written to a
+canvas (:mod:`.canvas`; no pyplot, no global backend switch, never a window); every file is written to a
 temporary name in ``DIR`` and moved into place, so a reader never sees a partial PNG.
 """
 
@@ -32,23 +33,19 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.markers import MarkerStyle
-from matplotlib.path import Path as MplPath
 
 from ..io import columns as schema
 from ..errors import output_error
-from ..io.fsio import atomic_file
 from ..io.trajio import Table
+from .canvas import new_figure, no_data, save_png
+from .plot_paths import design_regions, paths_figure
 
 if TYPE_CHECKING:  # pragma: no cover
     from ..synthesis.barrier import Design
     from ..control.sim import Trajectory
-    from ..spec.load import Spec
+    from ..spec.types import Spec
 
-DPI = 120
 H_CLIP = 1e6  # H above this (or not finite) is not drawn
 _INPUT_UNITS = {"omnidirectional": "wheel rate [rad/s]", "single_integrator": "velocity [m/s]"}
 
@@ -98,13 +95,14 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
         raise output_error(exc, out, "the figure folder") from None
     figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching,
                                           fixed_time or {})),
-               ("paths.png", _paths(t, series, heading_every, _regions(design, t, series),
-                                    getattr(spec, "safety", None))),
+               ("paths.png", paths_figure(t, series, heading_every,
+                                          design_regions(design, t, series),
+                                          getattr(spec, "safety", None))),
                ("inputs.png", _inputs(t, series)),
                ("slack.png", _slack(t, series))]
     paths = []
     for name, fig in figures:
-        paths.append(_save(fig, out / name))
+        paths.append(save_png(fig, out / name))
     return paths
 
 
@@ -166,32 +164,20 @@ def _series(name, x, u, H, eps, spec) -> _Series:
 # ------------------------------------------------------------------------------ figures
 
 
-def _figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), dpi=DPI)
-    FigureCanvasAgg(fig)
-    return fig
-
-
 def _panels(fig: Figure, n: int):
     axes = fig.subplots(max(n, 1), 1, sharex=True, squeeze=False)[:, 0]
     return list(axes)
 
 
-def _no_data(ax, what: str) -> None:
-    ax.text(0.5, 0.5, what, ha="center", va="center", transform=ax.transAxes, color="0.4")
-    ax.set_xticks([])
-    ax.set_yticks([])
-
-
 def _barriers(t, series, eps_max: Mapping[str, float], switching,
               fixed_time: Mapping[str, float]) -> Figure:
-    fig = _figure(8.0, 0.6 + 2.2 * max(len(series), 1))
+    fig = new_figure(8.0, 0.6 + 2.2 * max(len(series), 1))
     axes = _panels(fig, len(series))
     for ax, s in zip(axes, series):
         ax.set_title(f"barrier $H^{{{s.name}}}(t)$")
         ax.set_ylabel("H")
         if s.H is None:
-            _no_data(ax, f"no column {schema.barrier(s.name)}")
+            no_data(ax, f"no column {schema.barrier(s.name)}")
             continue
         H = np.asarray(s.H, dtype=float)
         shown = np.where(np.isfinite(H) & (H <= H_CLIP), H, np.nan)
@@ -219,7 +205,7 @@ def _finish_time_axes(fig: Figure, axes, t, any_data: bool) -> Figure:
     if any_data:
         axes[-1].set_xlim(t[0], t[-1])
     else:
-        _no_data(axes[0], "no agents in the data")
+        no_data(axes[0], "no agents in the data")
     fig.tight_layout()
     return fig
 
@@ -233,9 +219,6 @@ def _clip(ax, values: np.ndarray, levels: list[float]) -> None:
     ax.set_ylim(lo - pad, hi + pad)
 
 
-_ARROW = np.array([[1.0, 0.0], [-0.6, 0.55], [-0.6, -0.55], [1.0, 0.0]])
-
-
 def _round_step(x: float) -> float:
     """The number of the form {1, 2, 5} * 10^k nearest to ``x`` (> 0) on a log scale."""
     if not (x > 0 and math.isfinite(x)):
@@ -245,126 +228,14 @@ def _round_step(x: float) -> float:
                key=lambda c: abs(math.log(c / x)))
 
 
-def _heading_marker(theta: float) -> MarkerStyle:
-    c, s = math.cos(theta), math.sin(theta)
-    verts = _ARROW @ np.array([[c, s], [-s, c]])
-    codes = [MplPath.MOVETO, MplPath.LINETO, MplPath.LINETO, MplPath.CLOSEPOLY]
-    return MarkerStyle(MplPath(verts, codes))
-
-
-def _regions(design, t, series) -> list:
-    """The task discs (:mod:`tfcbf_gen.report.plot_tasks`) when a design is given."""
-    if design is None:
-        return []
-    from .plot_tasks import task_regions
-    return task_regions(design, t, {s.name: s.x for s in series})
-
-
-def _safety_overlay(ax, series, safety) -> list:
-    """[safety]: obstacles as grey discs; samples where a pair is closer than min_distance
-    or an agent is inside an obstacle as red crosses. Returns legend proxies."""
-    from matplotlib.patches import Circle
-    for o in safety.obstacles:
-        if len(o.center) == 2:
-            ax.add_patch(Circle(o.center, o.radius, color="0.6", alpha=0.5, zorder=1))
-    pos = [(s.x[:, s.position[0]], s.x[:, s.position[1]]) for s in series if s.position]
-    bad = np.zeros(len(pos[0][0]), dtype=bool) if pos else np.zeros(0, dtype=bool)
-    marks = []
-    for i, (xi, yi) in enumerate(pos):
-        hit = np.zeros(len(xi), dtype=bool)
-        for j, (xj, yj) in enumerate(pos):
-            if j != i:
-                hit |= np.hypot(xi - xj, yi - yj) < safety.min_distance
-        for o in safety.obstacles:
-            if len(o.center) == 2:
-                hit |= np.hypot(xi - o.center[0], yi - o.center[1]) < o.radius
-        marks.append((xi[hit], yi[hit]))
-        bad |= hit
-    for xs, ys in marks:
-        ax.plot(xs, ys, "x", color="red", ms=6, zorder=5)
-    proxies = [Line2D([], [], color="0.6", marker="o", ms=10, alpha=0.5, ls="none",
-                      label="obstacle")]
-    if bad.any():
-        proxies.append(Line2D([], [], color="red", marker="x", ls="none",
-                              label=f"safety violated ({int(bad.sum())} samples)"))
-    return proxies
-
-
-def _paths(t, series, heading_every: float, regions=(), safety=None) -> Figure:
-    fig = _figure(7.0, 6.5)
-    ax = fig.subplots()
-    ax.set_title("paths and task regions" if regions else "paths")
-    drawn = 0
-    for k, s in enumerate(series):
-        if s.position is None:
-            continue
-        color = f"C{k % 10}"
-        px, py = s.x[:, s.position[0]], s.x[:, s.position[1]]
-        ax.plot(px, py, color=color, lw=1.5, label=s.name)
-        ax.plot(px[0], py[0], "o", color=color, ms=7, mfc="white", mew=1.8)
-        ax.plot(px[-1], py[-1], "s", color=color, ms=7)
-        if s.heading is not None and heading_every > 0:
-            marks = np.arange(t[0], t[-1] + 0.5 * heading_every, heading_every)
-            for tm in marks:
-                i = min(int(np.searchsorted(t, tm - 1e-9 * heading_every)), len(t) - 1)
-                th = float(s.x[i, s.heading])
-                if math.isfinite(th) and math.isfinite(px[i]) and math.isfinite(py[i]):
-                    ax.plot(px[i], py[i], marker=_heading_marker(th), color=color, ms=10,
-                            ls="none", alpha=0.85, zorder=4)
-        drawn += 1
-    if not drawn:
-        _no_data(ax, "no planar positions in the data")
-        return fig
-    colours = {s.name: f"C{k % 10}" for k, s in enumerate(series)}
-    from .plot_tasks import draw_regions
-    region_entries = draw_regions(ax, regions, colours) if regions else []
-    _path_limits(ax, series, regions)
-    proxies = region_entries + [Line2D([], [], color="0.3", marker="o", mfc="white", ls="none", label="start"),
-               Line2D([], [], color="0.3", marker="s", ls="none", label="end")]
-    if safety is not None:
-        proxies += _safety_overlay(ax, series, safety)
-    if any(s.heading is not None and s.position is not None for s in series):
-        proxies.append(Line2D([], [], color="0.3", marker=_heading_marker(0.0), ms=11, ls="none",
-                              label=f"heading every {heading_every:g} s"))
-    handles, _ = ax.get_legend_handles_labels()
-    ax.legend(handles=handles + proxies, fontsize=8, loc="best")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    return fig
-
-
-def _path_limits(ax, series, regions) -> None:
-    """The view: every path and every goal disc, padded by 8 %; relative discs (which can be
-    large, e.g. 7.7 m) are clipped rather than allowed to shrink the paths."""
-    xs, ys = [], []
-    for s in series:
-        if s.position is not None:
-            xs.append(s.x[:, s.position[0]])
-            ys.append(s.x[:, s.position[1]])
-    for r in regions:
-        if not r.relative:
-            xs.append(np.array([r.centre[0] - r.radius, r.centre[0] + r.radius]))
-            ys.append(np.array([r.centre[1] - r.radius, r.centre[1] + r.radius]))
-    x, y = np.concatenate(xs), np.concatenate(ys)
-    x, y = x[np.isfinite(x)], y[np.isfinite(y)]
-    if x.size == 0 or y.size == 0:
-        return
-    pad = 0.08 * max(float(np.ptp(x)), float(np.ptp(y)), 1.0)
-    ax.set_xlim(float(x.min()) - pad, float(x.max()) + pad)
-    ax.set_ylim(float(y.min()) - pad, float(y.max()) + pad)
-
-
 def _inputs(t, series) -> Figure:
-    fig = _figure(8.0, 0.6 + 2.2 * max(len(series), 1))
+    fig = new_figure(8.0, 0.6 + 2.2 * max(len(series), 1))
     axes = _panels(fig, len(series))
     for ax, s in zip(axes, series):
         ax.set_title(f"inputs of {s.name}")
         ax.set_ylabel(s.input_unit or "u")
         if s.u.shape[1] == 0:
-            _no_data(ax, f"no input columns {s.name}.u*")
+            no_data(ax, f"no input columns {s.name}.u*")
             continue
         for i in range(s.u.shape[1]):
             label = s.input_names[i] if i < len(s.input_names) else f"u{i}"
@@ -399,7 +270,7 @@ def _input_scale(ax, t, u: np.ndarray) -> None:
 
 
 def _slack(t, series) -> Figure:
-    fig = _figure(8.0, 3.6)
+    fig = new_figure(8.0, 3.6)
     ax = fig.subplots()
     ax.set_title(r"QP slack $\epsilon_k(t)$")
     drawn = 0
@@ -408,7 +279,7 @@ def _slack(t, series) -> Figure:
             ax.plot(t, s.eps, color=f"C{k % 10}", lw=1.2, label=s.name)
             drawn += 1
     if not drawn:
-        _no_data(ax, "no slack columns (A.eps) in the data")
+        no_data(ax, "no slack columns (A.eps) in the data")
         return fig
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$\epsilon$ [H/s]")
@@ -417,12 +288,3 @@ def _slack(t, series) -> Figure:
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     return fig
-
-
-# ------------------------------------------------------------------------------ writing
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    with atomic_file(path, "figure") as fh:
-        fig.savefig(fh, format="png", dpi=DPI)
-    return path

@@ -51,7 +51,7 @@ from ..errors import Location, SpecError
 from ..lang.expr import NUMPY, evaluate
 from ..io.jsonio import json_ready
 from ..lang.printer import format_number, to_text
-from ..spec.load import Agent, Spec
+from ..spec.types import Agent, Spec
 from ..lang.syntax import Always, Eventually, Interval, Name, Predicate, Psi, Until
 from ..io.trajio import Table
 

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..synthesis.barrier import AgentBarrier
 from ..synthesis.safety import build_rows, min_separation
-from ..spec.load import Spec
+from ..spec.types import Spec
 
 
 def stalled(spec: Spec, positions: dict[str, np.ndarray], robust: dict[str, float],

@@ -1,4 +1,5 @@
-"""Reading and checking a spec file (TOML) into an immutable :class:`Spec`.
+"""Reading and checking a spec file (TOML) into an immutable
+:class:`~tfcbf_gen.spec.types.Spec`.
 
 Every problem raises :class:`~tfcbf_gen.errors.SpecError` naming the TOML path
 (``agents[1].x0``) and what is wrong.  The format is documented in docs/spec.md (every
@@ -8,20 +9,19 @@ that typos do not pass silently.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import re
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import fields
 from pathlib import Path
 
 from ..errors import SpecError
 from ..io.fsio import ReadError, read_bytes
-from ..models.dynamics import Model
 from .model_table import check_full_row_rank, read_model
-from .safety_table import Safety, read_safety
+from .safety_table import read_safety
 from .tasks import check_tstar, operator_psis, read_task
-from ..lang.syntax import Task
+from .types import (AUTO_BARRIER, AUTO_TUNING, POLICIES, Agent, Analysis, BarrierOptions,
+                    Coupling, DesignTargets, Spec, Tuning)
 from .validate import (C_KEYWORDS, RANGES, bounded, check_keys, choice, identifier, in_range,
                        number, numbers, positive, string, table)
 
@@ -31,143 +31,8 @@ MAX_PERIODS = 10_000_000  # ~2.8 h of a 1 kHz loop; memory and time grow linearl
 
 SPEC_NAME = re.compile(r"[a-z][a-z0-9_]{0,31}")
 
-
-# ---------------------------------------------------------------------------- data model
-
-
-@dataclass(frozen=True)
-class Tuning:
-    """Controller tuning of one agent (``[defaults]``, overridable per agent)."""
-
-    alpha: float = 1.0
-    beta: float = 1.0
-    mu: float = 4.0
-    eta: float = 5.0
-    c_tilde: float = 1.0
-    delta: float | None = None  # None: "auto", estimated by [analysis].delta_method
-    slack_weight: float = 1e6
-    input_weight: tuple[float, ...] | float = 1.0
-    # the per-agent QP constraint (tfcbf_gen.control.controller): "sampled" (default, one-step
-    # condition of the zero-order-hold loop) or "continuous" (the paper's constraint (CLF))
-    constraint: str = "sampled"
-    sampled_step: float = 0.5  # theta in (0, 1]: fraction of the one-period ascent demanded
-    given: frozenset = frozenset()  # the keys the spec sets (the design step keeps them)
-
-
-@dataclass(frozen=True)
-class BarrierOptions:
-    """Construction choices of Step A (docs/method.md §1.6), overridable per agent."""
-
-    gamma: str = "exponential"  # "exponential" | "linear"
-    init: str = "fixed_time"  # "fixed_time" | "lindemann"
-    gamma_inf_fraction: float = 0.5  # gamma_inf = fraction * r_j
-    gamma0_fraction: float = -1.0  # fixed_time: gamma_0 = fraction * r_j
-    lindemann_margin: float = 0.1  # lindemann: gamma_0 = h(x0) - ln(p)/eta - margin
-    decay_factor: float = 1.05  # exponential: l = factor * (smallest l meeting the deadline)
-    r_des: float | tuple[float, ...] = 0.0  # robustness target at t*, or one per predicate
-    eventually_time: str | float = "mid"  # t* for F and U: "start" | "mid" | "end" | number
-    deactivate_eventually: str = "end"  # "end" (the paper) | "tstar"
-    predicate_form: str = "norm"  # "norm" | "squared"
-    smoothing: float = 1e-9  # norm(e) is built as sqrt(|e|^2 + smoothing)
-    given: frozenset = frozenset()  # the keys the spec sets (the design step keeps them)
-
-
-@dataclass(frozen=True)
-class Analysis:
-    delta_method: str = "trajectory"  # "fixed" | "analytic" | "sampled" | "trajectory"
-    domain_lower: tuple[float, ...] = (-6.0, -6.0)
-    domain_upper: tuple[float, ...] = (6.0, 6.0)
-    samples: int = 4000  # sampled delta: Latin-hypercube samples per agent
-    seed: int = 0
-    k: float = 1.1  # the paper's free constant k_k > 1 (Lemma 1)
-    target_factor: float = 1.1  # exact T is computed for the level target_factor * V*
-    rho_grid: int = 61  # time points of the numerical rho-condition check
-    delta_gradient: str = "full"  # "full" dH/dxbar (the paper) | "neighbours" block only
-
-
-#: ``[design].policy``: how ``build`` chooses the values a spec leaves out
-POLICIES = ("auto", "fixed")
-
-
-@dataclass(frozen=True)
-class DesignTargets:
-    """``[design]``: targets of the design step (:mod:`tfcbf_gen.design.auto`); None = default."""
-
-    fixed_time: float | None = None  # T_k must not exceed it (default: earliest deadline)
-    residual: float | None = None  # eps_k = target_factor V*_k must not exceed it
-    policy: str = "auto"  # "auto": the design step; "fixed": the fixed rules of method.md §1.4
-
-
-@dataclass(frozen=True)
-class Coupling:
-    model: str = "none"  # "none" | "repulsion"
-    gain: float = 0.3
-    sigma: float = 0.5
-
-
-@dataclass(frozen=True)
-class Agent:
-    index: int
-    name: str
-    model: Model
-    x0: tuple[float, ...]
-    u_min: tuple[float, ...]  # -inf where unbounded
-    u_max: tuple[float, ...]  # +inf where unbounded
-    task: Task
-    task_text: str
-    tuning: Tuning
-    barrier: BarrierOptions
-    neighbours: tuple[str, ...]  # V_k in spec order (includes the agent itself)
-    safety_kappa: float | None = None  # per-agent override of [safety].kappa
-
-    @property
-    def input_weight(self) -> tuple[float, ...]:
-        w = self.tuning.input_weight
-        return tuple(w) if isinstance(w, tuple) else (float(w),) * self.model.m
-
-
-@dataclass(frozen=True)
-class Spec:
-    name: str
-    description: str
-    horizon: float
-    dt: float
-    integrator: str
-    constants: tuple[tuple[str, tuple[float, ...] | float], ...]
-    agents: tuple[Agent, ...]
-    coupling: Coupling
-    analysis: Analysis
-    source: str  # the file's text, for hashing and messages
-    path: str
-    design: DesignTargets = DesignTargets()
-    safety: Safety | None = None
-
-    def agent(self, name: str) -> Agent:
-        for a in self.agents:
-            if a.name == name:
-                return a
-        raise KeyError(name)
-
-    @property
-    def sha256(self) -> str:
-        return hashlib.sha256(self.source.encode()).hexdigest()
-
-    @property
-    def steps(self) -> int:
-        """Number of controller periods in the horizon."""
-        return int(round(self.horizon / self.dt))
-
-
-# ----------------------------------------------------------------------------- utilities
-
-
-# -------------------------------------------------------------------------------- loading
-
 _TUNING_KEYS = {f.name for f in fields(Tuning)} - {"given"}
 _BARRIER_KEYS = {f.name for f in fields(BarrierOptions)} - {"given"}
-# values the design step chooses when a spec leaves them out or writes "auto"
-AUTO_TUNING = ("alpha", "beta", "mu", "eta", "delta")
-AUTO_BARRIER = ("gamma_inf_fraction", "gamma0_fraction", "decay_factor", "r_des")
 _AGENT_KEYS = {"name", "model", "params", "x0", "u_min", "u_max", "task", "states", "inputs",
                "outputs", "f", "g", "safety_kappa"}
 _TOP_KEYS = {"name", "description", "time", "defaults", "barrier", "analysis", "constants",
@@ -282,50 +147,27 @@ def _constants(c: dict) -> tuple:
     return tuple(out)
 
 
-def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
-    values = {f.name: getattr(base, f.name) for f in fields(Tuning)}
+def _overrides(t: dict, where: str, base, keys: set, auto: tuple, value):
+    """``base`` (a Tuning or BarrierOptions) with the keys of ``t`` it knows overriding it:
+    ``value(key, v, w)`` checks each; ``"auto"`` for a key in ``auto`` restores the default
+    (the design step chooses it).  ``given`` records the keys the spec sets."""
+    cls = type(base)
+    values = {f.name: getattr(base, f.name) for f in fields(cls)}
     given = set(base.given)
     for key, v in t.items():
-        if key not in _TUNING_KEYS:
+        if key not in keys:
             continue
         w = f"{where}.{key}"
-        if key in AUTO_TUNING and isinstance(v, str):
+        if key in auto and isinstance(v, str):
             choice(v, w, ("auto",))
-            values[key] = getattr(Tuning(), key)  # the design step chooses it
+            values[key] = getattr(cls(), key)  # the design step chooses it
             given.discard(key)
             continue
         given.add(key)
-        if key == "mu":
-            x = number(v, w)
-            if not 1 < x <= 100:
-                raise SpecError(w, f"mu must lie in (1, 100] (gamma_2 = 1 - 1/mu > 0; beyond 100 "
-                                   f"both exponents are within 1 % of 1), got {x!r}")
-            values[key] = x
-        elif key in ("alpha", "beta", "eta", "slack_weight"):
-            values[key] = positive(v, w)
-        elif key == "c_tilde":
-            values[key] = positive(v, w, strict=False)
-        elif key == "delta":
-            values[key] = positive(v, w, strict=False)
-        elif key == "constraint":
-            values[key] = choice(v, w, ("sampled", "continuous"))
-        elif key == "sampled_step":
-            x = number(v, w)
-            if not 0 < x <= 1:
-                raise SpecError(w, f"must lie in (0, 1] (the fraction of the largest ascent of "
-                                   f"one period that the constraint may demand), got {x!r}")
-            values[key] = x
-        elif key == "input_weight":
-            if isinstance(v, list):
-                ws = numbers(v, w)
-                for i, x in enumerate(ws):
-                    positive(x, f"{w}[{i}]")
-                values[key] = ws
-            else:
-                values[key] = positive(v, w)
+        values[key] = value(key, v, w)
     _check_ranges(values, t, where)
     values["given"] = frozenset(given)
-    return Tuning(**values)
+    return cls(**values)
 
 
 def _check_ranges(values: dict, t: dict, where: str) -> None:
@@ -339,53 +181,75 @@ def _check_ranges(values: dict, t: dict, where: str) -> None:
                     in_range(x, key, f"{w}[{i}]" if isinstance(v, tuple) else w)
 
 
+def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
+    return _overrides(t, where, base, _TUNING_KEYS, AUTO_TUNING, _tuning_value)
+
+
+def _tuning_value(key: str, v, w: str):
+    if key == "mu":
+        x = number(v, w)
+        if not 1 < x <= 100:
+            raise SpecError(w, f"mu must lie in (1, 100] (gamma_2 = 1 - 1/mu > 0; beyond 100 "
+                               f"both exponents are within 1 % of 1), got {x!r}")
+        return x
+    if key in ("alpha", "beta", "eta", "slack_weight"):
+        return positive(v, w)
+    if key in ("c_tilde", "delta"):
+        return positive(v, w, strict=False)
+    if key == "constraint":
+        return choice(v, w, ("sampled", "continuous"))
+    if key == "sampled_step":
+        x = number(v, w)
+        if not 0 < x <= 1:
+            raise SpecError(w, f"must lie in (0, 1] (the fraction of the largest ascent of "
+                               f"one period that the constraint may demand), got {x!r}")
+        return x
+    assert key == "input_weight", key
+    if isinstance(v, list):
+        ws = numbers(v, w)
+        for i, x in enumerate(ws):
+            positive(x, f"{w}[{i}]")
+        return ws
+    return positive(v, w)
+
+
+_BARRIER_CHOICES = {"gamma": ("exponential", "linear"), "init": ("fixed_time", "lindemann"),
+                    "deactivate_eventually": ("end", "tstar"),
+                    "predicate_form": ("norm", "squared")}
+
+
 def _barrier(t: dict, where: str, base: BarrierOptions) -> BarrierOptions:
-    values = {f.name: getattr(base, f.name) for f in fields(BarrierOptions)}
-    given = set(base.given)
-    choices = {"gamma": ("exponential", "linear"), "init": ("fixed_time", "lindemann"),
-               "deactivate_eventually": ("end", "tstar"), "predicate_form": ("norm", "squared")}
-    for key, v in t.items():
-        if key not in _BARRIER_KEYS:
-            continue
-        w = f"{where}.{key}"
-        if key in AUTO_BARRIER and isinstance(v, str):
-            choice(v, w, ("auto",))
-            values[key] = getattr(BarrierOptions(), key)  # the design step chooses it
-            given.discard(key)
-            continue
-        given.add(key)
-        if key in choices:
-            values[key] = choice(v, w, choices[key])
-        elif key == "eventually_time":
-            values[key] = (choice(v, w, ("start", "mid", "end")) if isinstance(v, str)
-                           else positive(v, w, strict=False))
-        elif key == "gamma_inf_fraction":
-            x = number(v, w)
-            if not 0 < x < 1:
-                raise SpecError(w, f"must lie in (0, 1) so that gamma_inf < r_j keeps C(t) "
-                                   f"non-empty (docs/method.md §1.4 rule 3), got {x!r}")
-            values[key] = x
-        elif key == "gamma0_fraction":
-            x = number(v, w)
-            if x >= 1:
-                raise SpecError(w, f"must be < 1 (gamma_0 < r_j), got {x!r}")
-            values[key] = x
-        elif key == "decay_factor":
-            x = number(v, w)
-            if x < 1:
-                raise SpecError(w, f"must be >= 1 (a smaller decay misses the deadline), got {x!r}")
-            values[key] = x
-        elif key in ("lindemann_margin", "smoothing"):
-            values[key] = positive(v, w, strict=(key == "smoothing"))
-        elif key == "r_des":
-            if isinstance(v, list):
-                values[key] = tuple(positive(x, f"{w}[{i}]", strict=False)
-                                    for i, x in enumerate(numbers(v, w)))
-            else:
-                values[key] = positive(v, w, strict=False)
-    _check_ranges(values, t, where)
-    values["given"] = frozenset(given)
-    return BarrierOptions(**values)
+    return _overrides(t, where, base, _BARRIER_KEYS, AUTO_BARRIER, _barrier_value)
+
+
+def _barrier_value(key: str, v, w: str):
+    if key in _BARRIER_CHOICES:
+        return choice(v, w, _BARRIER_CHOICES[key])
+    if key == "eventually_time":
+        return (choice(v, w, ("start", "mid", "end")) if isinstance(v, str)
+                else positive(v, w, strict=False))
+    if key == "gamma_inf_fraction":
+        x = number(v, w)
+        if not 0 < x < 1:
+            raise SpecError(w, f"must lie in (0, 1) so that gamma_inf < r_j keeps C(t) "
+                               f"non-empty (docs/method.md §1.4 rule 3), got {x!r}")
+        return x
+    if key == "gamma0_fraction":
+        x = number(v, w)
+        if x >= 1:
+            raise SpecError(w, f"must be < 1 (gamma_0 < r_j), got {x!r}")
+        return x
+    if key == "decay_factor":
+        x = number(v, w)
+        if x < 1:
+            raise SpecError(w, f"must be >= 1 (a smaller decay misses the deadline), got {x!r}")
+        return x
+    if key in ("lindemann_margin", "smoothing"):
+        return positive(v, w, strict=(key == "smoothing"))
+    assert key == "r_des", key
+    if isinstance(v, list):
+        return tuple(positive(x, f"{w}[{i}]", strict=False) for i, x in enumerate(numbers(v, w)))
+    return positive(v, w, strict=False)
 
 
 def _analysis(t: dict) -> Analysis:

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..models import dynamics as models
 from ..errors import SpecError
-from ..lang.expr import Scope, analyse
+from ..lang.curvature import Scope, analyse
 from ..models.dynamics import Model
 from ..lang.parser import parse_expr
 from .validate import check_keys, choice, identifier, number, positive, string, table

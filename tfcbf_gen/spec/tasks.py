@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import Location, SpecError
-from ..lang.expr import Curvature, Scope, analyse
+from ..lang.curvature import Curvature, Scope, analyse
 from ..lang.parser import parse_task
 from ..lang.printer import to_text
 from ..lang.syntax import BinOp, Eventually, Predicate, Task, Until

@@ -86,7 +86,7 @@ def identifier(v: Any, where: str, what: str) -> str:
 # Accepted ranges of the real parameters (README "Parameter limits").  They keep every
 # intermediate of the barrier (gamma_0 = fraction r_j, rho(H) ~ |H|^(1 + 1/mu)) and of the
 # QP (1/p, a_i^2/q_i, c p) many orders of magnitude inside double precision for barrier
-# values up to the sup-h limit (1e9, barrier.SUP_H_LIMIT), so that every spec that passes
+# values up to the sup-h limit (1e9, synthesis.prepare.SUP_H_LIMIT), so that every spec that passes
 # `check` also simulates and generates.
 RANGES = {
     "alpha": (0.0, 1e6), "beta": (0.0, 1e6), "eta": (1e-3, 1e6), "c_tilde": (0.0, 1e6),

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from ..lang.printer import to_text
-from ..spec.load import Agent, BarrierOptions
+from ..spec.types import Agent, BarrierOptions
 from ..lang.syntax import Always, Eventually, Predicate, Until
 
 

@@ -4,7 +4,7 @@ integrate it (:func:`tfcbf_gen.models.dynamics.team_plant`)."""
 from __future__ import annotations
 
 from ..models.dynamics import team_plant
-from ..spec.load import Spec
+from ..spec.types import Spec
 
 
 def plant_function(spec: Spec):

@@ -39,9 +39,10 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .barrier import AgentBarrier, stacked_symbols
+from .barrier import AgentBarrier
+from .prepare import stacked_symbols
 from .fastfn import Evaluator
-from ..spec.load import Spec
+from ..spec.types import Spec
 
 
 @dataclass(frozen=True)

@@ -28,9 +28,9 @@ import casadi as ca
 import numpy as np
 
 from . import optim
-from .barrier import PreparedAgent, domain_box, stacked_symbols
+from .prepare import PreparedAgent, domain_box, stacked_symbols
 from ..lang.expr import CasadiBackend, evaluate
-from ..spec.load import Spec
+from ..spec.types import Spec
 
 # The smoothed norm sqrt(|e|^2 + s) is nearly a kink at e = 0 for the predicates' own
 # s = 1e-9, and IPOPT fails on max z s.t. h_j >= z when the optimum sits there (a disc's
