@@ -188,3 +188,57 @@ def test_item4_concurrent_generations_serialise(tmp_path):
     assert folders.diff_folder(dict(FILES, **{"a.c": (g / "a.c").read_bytes()}), g) == []
     assert leftovers(tmp_path) == []
 
+
+# ------------------------------------------------------- issue 24, item 1 (data loss)
+
+
+def _planted(g, listed: list[str]) -> None:
+    """A folder that looks generated, with a manifest.json listing ``listed`` too."""
+    folders.write_folder(FILES, g)
+    doc = {"tool": "tfcbf_gen", "files": ["a.c", "example/main.c", "manifest.json", *listed]}
+    (g / "manifest.json").write_text(json.dumps(doc))
+
+
+@pytest.mark.parametrize("how", ["absolute", "dotdot", "dotdot-inside"])
+def test_a_planted_manifest_never_deletes_outside_the_folder(spec, tmp_path, how):
+    """generate replaces a folder it wrote before by deleting what its manifest lists: a
+    manifest that names a file outside the folder makes the folder not ours (refused, exit
+    2, nothing changed), so nothing outside is touched."""
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    g = tmp_path / "out" / "g"
+    g.parent.mkdir()
+    listed = {"absolute": str(victim), "dotdot": "../../victim.txt",
+              "dotdot-inside": "example/../../../victim.txt"}[how]
+    _planted(g, [listed])
+    before = sorted(str(p.relative_to(g)) for p in g.rglob("*"))
+    proc = run("generate", spec, "-o", g)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert victim.read_text() == "precious"
+    assert sorted(str(p.relative_to(g)) for p in g.rglob("*")) == before
+
+
+def test_a_manifest_entry_through_a_link_deletes_nothing_behind_it(tmp_path):
+    """Even a manifest that lists only names inside the folder removes only what is really
+    in it: a name through a symbolic link inside the folder is never deleted."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    (outside / "main.c").write_text("precious")
+    g = tmp_path / "g"
+    folders.write_folder(FILES, g)
+    (g / "example" / "main.c").unlink()
+    (g / "example").rmdir()
+    (g / "example").symlink_to(outside, target_is_directory=True)
+    assert folders._remove_generated(g) == ["example"]  # the link is left, and said so
+    assert (outside / "main.c").read_text() == "precious"
+    with pytest.raises(TfcbfError):  # and a generation refuses the folder (the link is not ours)
+        folders.write_folder(FILES, g)
+
+
+@pytest.mark.parametrize("rel, ok", [("a.c", True), ("example/main.c", True), ("", False),
+                                     ("/etc/passwd", False), ("../x", False), ("a/../b", False),
+                                     ("a//b", False), ("./a", False), ("a\\b", False),
+                                     ("a\0b", False)])
+def test_confined_names(rel, ok):
+    assert folders.confined(rel) is ok

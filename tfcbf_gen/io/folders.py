@@ -91,13 +91,26 @@ def _tree(root: Path) -> tuple[set[str], set[str]]:
 MAX_MANIFEST_BYTES = 1 << 20  # a manifest lists some twenty files
 
 
+def confined(rel: str) -> bool:
+    """``rel`` names a place inside a folder: a relative POSIX path, no ``..``, no empty, ``.``
+    or backslash part.  Every name the tool writes or deletes in an output folder is one."""
+    p = PurePosixPath(rel)
+    return (bool(rel) and not p.is_absolute() and "\\" not in rel and "\0" not in rel
+            and all(part not in ("", ".", "..") for part in rel.split("/")))
+
+
 def _manifest_files(root: Path) -> set[str] | None:
-    """The files our manifest in ``root`` lists, or None if it is not our manifest."""
+    """The files our manifest in ``root`` lists, or None if it is not our manifest.  A
+    manifest that names anything outside ``root`` (an absolute path, ``..``) is not ours: a
+    planted ``manifest.json`` must not make generation delete files elsewhere."""
     try:
         doc = json.loads(read_bytes(root / MANIFEST, MAX_MANIFEST_BYTES, "manifest"))
         if doc.get("tool") != "tfcbf_gen" or not isinstance(doc.get("files"), list):
             return None
-        return {str(f) for f in doc["files"]} | {MANIFEST}
+        files = doc["files"]
+        if not all(isinstance(f, str) and confined(f) for f in files):
+            return None
+        return set(files) | {MANIFEST}
     except (OSError, ValueError, AttributeError, TfcbfError):  # a FIFO, huge or not ours
         return None
 
@@ -119,7 +132,8 @@ def _foreign(root: Path) -> list[str] | None:
 def _remove_generated(root: Path) -> list[str]:
     """Delete the files ``root``'s manifest lists and the folders left empty; what is left."""
     ours = _manifest_files(root) or set()
-    for rel in ours:
+    files, _ = _tree(root)  # what is really inside root, links unfollowed
+    for rel in sorted(ours & files):  # never a name through a link or outside the folder
         with contextlib.suppress(FileNotFoundError):
             os.unlink(root / rel)
     _, dirs = _tree(root)
@@ -201,8 +215,7 @@ def _target(out: Path) -> Path:
 
 def _check_names(files: dict[str, bytes]) -> None:
     for rel in files:
-        p = PurePosixPath(rel)
-        if p.is_absolute() or ".." in p.parts or not p.parts or "\\" in rel:
+        if not confined(rel):
             raise TfcbfError(f"internal: generated file name {rel!r} is not a relative path")
 
 
