@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import __version__
 from . import buildflags
-from . import firmware
+from . import ctext, firmware
 from ..synthesis.status import MESSAGES, Status, check_weights_box
 from ..synthesis.barrier import AgentBarrier, Design
 from ..synthesis.prepare import xbar_map
@@ -198,7 +198,7 @@ def _agent_code(code: AgentCode, shared: dict[tuple[str, int, str], str]) -> tup
                 p=b.p, own=b.own.start,
                 arrays="".join(data.pop(f"{k}_array") for k in ("input_weight", "u_min", "u_max")),
                 **data,
-                terms_doc="; ".join(d.term.text for d in b.terms).replace("*/", "* /"),
+                terms_doc=ctext.comment("; ".join(d.term.text for d in b.terms)),
                 alpha=c_real(t.alpha), beta=c_real(t.beta), gamma1=c_real(1.0 + 1.0 / t.mu),
                 gamma2=c_real(1.0 - 1.0 / t.mu), delta=c_real(code.delta.value),
                 slack_weight=c_real(t.slack_weight), fns=code.fns,
@@ -307,8 +307,9 @@ def generate_files(design: Design, deltas: Mapping[str, DeltaLike],
                          for c in codes)
     files[f"{name}.h"] = _template("controller.h.in").substitute(
         name=name, NAME=name.upper(), guard=f"{name.upper()}_H", version=__version__,
-        spec_file=Path(spec.path).name, description=spec.description or "(no description)",
-        xbar_doc=xbar_doc, n_agents=len(codes), dt=c_real(spec.dt),
+        spec_file=ctext.comment(Path(spec.path).name),
+        description=ctext.comment(spec.description) or "(no description)",
+        xbar_doc=ctext.comment(xbar_doc), n_agents=len(codes), dt=c_real(spec.dt),
         agent_decls="".join(decls)).encode()
     safety = any(c.safety is not None for c in codes)
     files[f"{name}.c"] = _template("controller.c.in").substitute(
