@@ -19,7 +19,7 @@ import tfcbf_gen
 from tfcbf_gen import api
 from tfcbf_gen.cli import main as cli
 from tfcbf_gen.design import fixedtime_exact
-from tfcbf_gen.errors import SpecError
+from tfcbf_gen.errors import SpecError, TfcbfError
 from tfcbf_gen.report.texts import bounds_data
 from tfcbf_gen.spec.load import load_spec, parse_spec
 from builds import build_fixed
@@ -229,7 +229,8 @@ def test_per_predicate_desired_robustness():
 
 @pytest.mark.parametrize("bad, where", [('alpha = "fast"', "defaults.alpha"),
                                         ("[design]\nresidual = -1.0", "design.residual"),
-                                        ("[design]\nspeed = 1.0", "design.speed")])
+                                        ("[design]\nspeed = 1.0", "design.speed"),
+                                        ('[design]\npolicy = "magic"', "design.policy")])
 def test_bad_design_values_are_located_errors(bad, where):
     text = (SPECS / "design_deadline.toml").read_text()
     text = (text.replace("c_tilde = 0.1", "c_tilde = 0.1\n" + bad) if bad.startswith("alpha")
@@ -281,3 +282,51 @@ def test_guarantee_table(results, explicit):
     for row in rows:
         print("| {} | {} | {} | {:.3g} | {:.3g} | {:+.3f} |".format(*row))
     assert all(math.isfinite(row[3]) for row in rows)
+
+
+# ------------------------------------------------------------------ the one build path
+
+
+def test_the_policy_key_selects_the_fixed_rules():
+    """``[design] policy = "fixed"`` and ``build(spec, policy="fixed")`` are one path: the
+    fixed rules, no design report; the argument overrides the key."""
+    text = (SPECS / "design_integrators.toml").read_text()
+    keyed = parse_spec(text.replace("[analysis]", '[design]\npolicy = "fixed"\n\n[analysis]', 1))
+    by_key, by_arg = api.build(keyed), api.build(parse_spec(text), policy="fixed")
+    assert by_key.report is None and by_arg.report is None
+    for a, b in zip(by_key.agents, by_arg.agents):
+        assert a.agent.tuning == b.agent.tuning
+        assert [(d.gamma_0, d.gamma_inf, d.decay) for d in a.terms] == \
+            [(d.gamma_0, d.gamma_inf, d.decay) for d in b.terms]
+    assert api.build(keyed, policy="auto").report is not None
+    with pytest.raises(TfcbfError, match="unknown design policy"):
+        api.build(keyed, policy="magic")
+
+
+def _squared_integrators():
+    """design_integrators with squared predicates: no analytic delta bound, so the design
+    step iterates on the trajectory delta (rule 8)."""
+    text = (SPECS / "design_integrators.toml").read_text()
+    return parse_spec(text.replace("[analysis]", '[barrier]\npredicate_form = "squared"\n\n'
+                                                 "[analysis]", 1), "squared.toml")
+
+
+def test_the_design_step_measures_delta_through_the_closed_loop_it_is_given():
+    """Rule 8 without an import of the controller: the pipeline calls the closed-loop
+    measurement it is passed, and redesigns for a larger delta until the measurement no
+    longer exceeds the delta designed for."""
+    from tfcbf_gen.design.pipeline import build
+    spec = _squared_integrators()
+    calls = []
+
+    def measured(design):
+        calls.append({ab.agent.name: ab.agent.tuning.alpha for ab in design.agents})
+        return {ab.agent.name: 1.5 for ab in design.agents}
+
+    d = build(spec, "auto", measured)
+    assert len(calls) == 2  # the design, then the redesign for 1.5 (which 1.5 no longer exceeds)
+    assert {a.name: a.delta_design for a in d.report.agents} == {"a": 1.5, "b": 1.5}
+    assert calls[0] != calls[1]  # the gains were redesigned for the larger delta
+    assert not any(a.shortfalls for a in d.report.agents)
+    without = build(spec, "auto", None)
+    assert all(any("was not measured" in s for s in a.shortfalls) for a in without.report.agents)

@@ -18,6 +18,8 @@ anything ``build`` takes where it says ``design``):
 * ``load_spec(path)`` / ``parse_spec(text, path)`` -> ``Spec`` (frozen dataclasses).
 * ``build(spec)`` -> ``Design``: one ``AgentBarrier`` per agent with its terms, switching
   instants and the CasADi function ``(xbar, t, mask) -> (H, dH/dx_k, dH/dxbar, dH/dt)``.
+  ``build(spec, policy="fixed")``: the fixed rules instead of the design step (the spec's
+  ``[design] policy`` otherwise).
 * ``deltas(design, qp="tiny")`` -> ``{agent: DeltaEstimate(method, value, note)}``.
 * ``simulate(design, qp="tiny", delta=None, progress=False)`` -> ``Trajectory`` with
   ``t`` (N,), and per agent ``x`` (N, n), ``u`` (N, m), ``H`` (N,), ``eps`` (N,); a diverging

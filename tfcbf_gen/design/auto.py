@@ -369,15 +369,13 @@ def design(spec: Spec, preps: dict[str, PreparedAgent],
     if iterate and trajectory_delta is None:
         note = ("the trajectory delta of the designed loop was not measured (no closed loop "
                 "was given to the design step); the gains are designed for the start value")
-        return _assemble(spec, [(ab, replace(r, shortfalls=r.shortfalls + (note,)))
-                                if r.name in iterate else (ab, r) for ab, r in pairs], team)
+        return _assemble(spec, _noted(pairs, iterate, note), team)
     for _ in range(DELTA_ITERATIONS if iterate else 0):
         try:
             est = trajectory_delta(result)
         except (TfcbfError, ArithmeticError) as exc:  # a loop that leaves double precision
             note = f"the trajectory delta of the designed loop could not be computed ({exc})"
-            return _assemble(spec, [(ab, replace(r, shortfalls=r.shortfalls + (note,)))
-                                    if r.name in iterate else (ab, r) for ab, r in pairs], team)
+            return _assemble(spec, _noted(pairs, iterate, note), team)
         raise_ = {n: est[n] for n in iterate if est[n] > result.report.agent(n).delta_design}
         if not raise_:
             break
@@ -388,10 +386,14 @@ def design(spec: Spec, preps: dict[str, PreparedAgent],
         if iterate:  # the last redesign was not checked against its own trajectory
             note = (f"the delta iteration did not settle in {DELTA_ITERATIONS} rounds; the "
                     "gains may be designed for a delta below the trajectory's")
-            result = _assemble(spec, [(ab, replace(r, shortfalls=r.shortfalls + (note,)))
-                                      if r.name in iterate else (ab, r) for ab, r in pairs],
-                               team)
+            result = _assemble(spec, _noted(pairs, iterate, note), team)
     return result
+
+
+def _noted(pairs, names: list[str], note: str):
+    """``pairs`` with ``note`` added to the shortfalls of the agents ``names``."""
+    return [(ab, replace(r, shortfalls=r.shortfalls + (note,))) if r.name in names else (ab, r)
+            for ab, r in pairs]
 
 
 def _assemble(spec: Spec, pairs, team) -> Design:
