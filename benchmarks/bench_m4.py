@@ -23,14 +23,15 @@ double: instructions per step, stack, flash and RAM per controller.
   and the largest |du|.  These are the "observed" figures of the README's firmware
   section; tests/test_firmware_m4.py asserts the tolerances.
 
-Needs arm-none-eabi-gcc, newlib and qemu-system-arm.  Prints one table (two with
---accuracy).
+Needs arm-none-eabi-gcc, newlib and qemu-system-arm (on PATH, or its path in $QEMU).
+Prints one table (two with --accuracy).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from pathlib import Path
@@ -142,8 +143,10 @@ def accuracy(build: Path, design, header: Path) -> dict:
     runs = {}
     for real, cflags in (("double", "-O2"), ("float", "-O2 -DTFCBF_REAL_FLOAT")):
         out = build / f"harness_{real}"
-        cbuild.run(["make", "-s", "-C", harness_dir(), f"GEN={FOLDER}", f"NAME={NAME}",
-                    f"BUILD={out}", f"CFLAGS={cflags}"], quiet=False)
+        hdir = harness_dir()  # relative paths: make splits paths at spaces
+        cbuild.run(["make", "-s", "-C", hdir, f"GEN={os.path.relpath(FOLDER, hdir)}",
+                    f"NAME={NAME}", f"BUILD={os.path.relpath(out, hdir)}", f"CFLAGS={cflags}"],
+                   quiet=False)
         csv = build / f"loop_{real}.csv"
         cbuild.run([out / "harness", csv])
         runs[real] = read_csv(csv)
@@ -224,6 +227,11 @@ def main() -> int:
                     help="also the float and M4 steps and the float32 closed loop against "
                          "the double ones")
     args = ap.parse_args()
+    try:  # before the minutes of set-up: the emulator ($QEMU, else on PATH)
+        m4run.qemu()
+    except cbuild.CompilerNotFound as exc:
+        print(f"bench_m4: {exc}", file=sys.stderr)
+        return 2
     design, header = points(args.build)
     r = measure(args.build, design, header)
     print(table(r))

@@ -4,12 +4,16 @@ Shared by tests/test_firmware_m4.py and benchmarks/bench_m4.py.  The program is
 ``tests/c/m4_points.c``: every agent's step on points recorded from the Python closed loop,
 one output line per call (or, with ``measure``, instruction counts and stack per agent).
 The M4 build uses the generated folder's own ``example/startup_mps2_an386.c`` and
-``example/mps2_an386.ld``.  A missing tool is an error (cbuild.CompilerNotFound).
+``example/mps2_an386.ld``.  A missing tool is an error (cbuild.CompilerNotFound).  The
+emulator is ``$QEMU`` when set (a path, or a name looked up on PATH; as the folder's
+``make run-m4 QEMU=...``), else ``qemu-system-arm`` on PATH.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import shutil
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -96,13 +100,29 @@ def build(folder: Path, name: str, header: Path, out: Path, *, target: str, real
     return Path(out)
 
 
+def qemu() -> str:
+    """The path of the Cortex-M4 emulator: ``$QEMU`` if set, else qemu-system-arm on PATH;
+    raises cbuild.CompilerNotFound saying how to get one."""
+    given = os.environ.get("QEMU")
+    path = shutil.which(given or QEMU_M4[0])
+    if path:
+        return path
+    if given:
+        raise cbuild.CompilerNotFound(
+            f"QEMU={given!r} is not an executable (nor a program on PATH): set QEMU to the "
+            f"path of {QEMU_M4[0]}, or unset it to use {QEMU_M4[0]} from PATH")
+    raise cbuild.CompilerNotFound(
+        f"the M4 runs need QEMU's Arm emulator: {QEMU_M4[0]} is not on PATH; install it "
+        f"(apt-get install -y {QEMU_M4[0]}) or set QEMU=/path/to/{QEMU_M4[0]}")
+
+
 def run(exe: Path, target: str, *, icount: bool = False) -> str:
     """stdout of the program (QEMU for 'm4'); raises on failure or timeout."""
     if target == "host":
         cmd = [str(exe)]
     else:
-        cbuild.find_tool(QEMU_M4[0])
-        cmd = list(QEMU_M4) + (["-icount", "shift=0"] if icount else []) + ["-kernel", str(exe)]
+        cmd = [qemu(), *QEMU_M4[1:], *(["-icount", "shift=0"] if icount else []),
+               "-kernel", str(exe)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=QEMU_TIMEOUT)
     if proc.returncode != 0:
         raise cbuild.BuildError(f"{' '.join(cmd)} exited {proc.returncode}\n{proc.stderr}")

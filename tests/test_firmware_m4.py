@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import subprocess
 
@@ -113,7 +114,7 @@ def test_the_example_runs_on_host_and_m4_from_its_makefile(tmp_path):
                           for p in PAPER.rglob("*") if p.is_file()}, folder)
     ex = folder / "example"
     cbuild.find_tool("arm-none-eabi-gcc")
-    cbuild.find_tool("qemu-system-arm")
+    env = dict(os.environ, QEMU=m4run.qemu())  # the emulator m4run runs, also for make
     outs = {}
     for real in ("double", "float"):
         args = [] if real == "double" else ["REAL=float"]
@@ -121,7 +122,7 @@ def test_the_example_runs_on_host_and_m4_from_its_makefile(tmp_path):
         exe = ex / ("example_host" + ("_float" if real == "float" else ""))
         outs["host", real] = subprocess.run([str(exe)], capture_output=True, text=True,
                                             check=True).stdout
-        outs["m4", real] = subprocess.run(["make", "-s", "run-m4", *args], cwd=ex,
+        outs["m4", real] = subprocess.run(["make", "-s", "run-m4", *args], cwd=ex, env=env,
                                           capture_output=True, text=True, check=True,
                                           timeout=120).stdout
     resources = cbuild.run(["make", "-s", "resources", "REAL=float"], cwd=ex).stdout
@@ -158,8 +159,10 @@ def test_float32_closed_loop_follows_the_double_one(tmp_path):
     runs = {}
     for real, cflags in (("double", "-O2"), ("float", "-O2 -DTFCBF_REAL_FLOAT")):
         build = tmp_path / real
-        cbuild.run(["make", "-s", "-C", hdir, f"GEN={PAPER}", "NAME=paper_example",
-                    f"BUILD={build}", f"CFLAGS={cflags}"], quiet=False)
+        # relative paths: make splits paths at spaces (the harness Makefile refuses them)
+        cbuild.run(["make", "-s", "-C", hdir, f"GEN={os.path.relpath(PAPER, hdir)}",
+                    "NAME=paper_example", f"BUILD={os.path.relpath(build, hdir)}",
+                    f"CFLAGS={cflags}"], quiet=False)
         csv = tmp_path / f"{real}.csv"
         cbuild.run([build / "harness", csv])
         runs[real] = read_csv(csv)

@@ -80,8 +80,19 @@ def example_main(design: Design, samples: Samples) -> str:
 def example_makefile(name: str, extra_sources: list[str]) -> str:
     return Template(_template("example_Makefile.in")).substitute(
         name=name, m4_flags=" ".join(M4_FLAGS), m4_link=" ".join(M4_LINK),
-        qemu=" ".join(QEMU_M4), std=buildflags.make_words(buildflags.CASADI),
+        qemu=QEMU_M4[0], qemu_args=" ".join(QEMU_M4[1:]),
+        std=buildflags.make_words(buildflags.CASADI),
         extra_srcs="".join(f" ../{f}" for f in extra_sources))
+
+
+def example_products(name: str, extra_sources: list[str]) -> list[str]:
+    """What ``example/Makefile`` makes, relative to the folder: its four programs and the
+    per-file temporaries of ``make resources`` (which removes them unless interrupted)."""
+    stems = [name, f"{name}_fns", "tfcbf_step", "tfcbf_qp", "tfcbf_status",
+             *(f[:-2] for f in extra_sources)]
+    return ([f"example/{p}" for p in ("example_host", "example_host_float", "example_m4.elf",
+                                      "example_m4_float.elf")]
+            + [f"example/su_{s}{ext}" for s in stems for ext in (".o", ".su")])
 
 
 def _units(kind: str, names) -> list[str]:

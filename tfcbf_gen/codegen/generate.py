@@ -239,7 +239,8 @@ def _team_code(design: Design, codes: list[AgentCode], plant: ca.Function) -> st
         **_sizes(f"{spec.name}_plant"))
 
 
-def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
+def manifest(design: Design, codes: list[AgentCode], files: list[str],
+             products: list[str]) -> str:
     spec = design.spec
     agents = []
     for code in codes:
@@ -274,7 +275,7 @@ def manifest(design: Design, codes: list[AgentCode], files: list[str]) -> str:
            "horizon": spec.horizon, "dt": spec.dt, "integrator": spec.integrator,
            "coupling": {"model": spec.coupling.model, "gain": spec.coupling.gain,
                         "sigma": spec.coupling.sigma},
-           "agents": agents, "files": sorted(files)}
+           "agents": agents, "files": sorted(files), "products": sorted(products)}
     if spec.safety is not None:
         doc["safety"] = {"min_distance": spec.safety.min_distance, "kappa": spec.safety.kappa,
                          "obstacles": [{"center": list(o.center), "radius": o.radius}
@@ -335,8 +336,20 @@ def generate_files(design: Design, deltas: Mapping[str, DeltaLike],
         _libm(files[f"{name}_fns.c"], *(files[f] for f in files if f.startswith("tfcbf_")
                                           and f.endswith(".c"))),
         samples, safety_c))
-    files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"]).encode()
+    files["manifest.json"] = manifest(design, codes, list(files) + ["manifest.json"],
+                                      build_products(name, files, safety_c)).encode()
     return files
+
+
+def build_products(name: str, files: Mapping[str, bytes], extra_sources: list[str]) -> list[str]:
+    """What the folder's own Makefile and example/Makefile make, by name (the manifest's
+    ``products``; ``make clean`` removes the same): an object per top-level C file (the
+    pattern rule makes any of them), the two libraries, and the example's programs and the
+    temporaries of its ``make resources``.  A regeneration removes exactly these besides
+    the listed files (:mod:`tfcbf_gen.io.folders`); anything else still makes it refuse."""
+    objs = [f"{f[:-2]}.o" for f in files if f.endswith(".c") and "/" not in f]
+    return sorted(objs + [f"lib{name}.a", f"lib{name}_sim.a"]
+                  + firmware.example_products(name, extra_sources))
 
 
 def _libm(*c_texts: bytes) -> dict[str, list[str]]:

@@ -2,7 +2,11 @@
 
 The executable for a controller lives in ``<cache root>/harness/<spec name>-<key>/``, where
 ``key`` hashes every generated file and the harness sources.  A build runs in a fresh
-temporary folder beside it and is renamed into place only when ``make`` succeeded; a stamp
+temporary folder beside it and is renamed into place only when ``make`` succeeded.  The
+harness sources and the generated folder are copied into that folder and ``make`` runs in
+it (its working directory) with relative names only (``GEN=<name> BUILD=build``): make
+splits paths at spaces, so no path of the cache (``$TFCBF_CACHE``, ``$HOME``, relative or
+holding spaces) may reach it or the compiler.  A stamp
 (:mod:`tfcbf_gen.io.cache` entry) then records the executable's SHA-256.  On reuse the
 executable must match its stamp: a truncated or edited cache (a killed build, a full disk,
 a stray edit) is rebuilt instead of being run.  Concurrent builds of one controller
@@ -57,7 +61,8 @@ def build(name: str, files: dict[str, bytes], hdir: Path) -> Path:
     for var in ("CC", "CFLAGS"):  # make takes them from the environment
         key_h.update(f"\0{var}={os.environ.get(var, '')}".encode())
     key = key_h.hexdigest()[:16]
-    root = cache_root() / "harness" / f"{name}-{key}"
+    # absolute, so that the executable run later does not depend on the working directory
+    root = Path(os.path.abspath(cache_root())) / "harness" / f"{name}-{key}"
     exe = _valid(root, key)
     if exe is not None:
         return exe
@@ -77,12 +82,13 @@ def _build_fresh(name: str, files: dict[str, bytes], hdir: Path, root: Path, key
     sys.stderr.write(f"building the C harness for {name} ...\n")
     tmp = Path(tempfile.mkdtemp(prefix=f".{root.name}.build-", dir=root.parent))
     try:
-        src = tmp / name
         for rel, data in files.items():
-            write_bytes(src / rel, data, "generated file")
-        try:
-            proc = subprocess.run(["make", "-s", "-C", str(hdir), f"GEN={src}", f"NAME={name}",
-                                   f"BUILD={tmp / 'build'}"], capture_output=True, text=True)
+            write_bytes(tmp / name / rel, data, "generated file")
+        for rel in SOURCES:
+            write_bytes(tmp / rel, (hdir / rel).read_bytes(), "C harness source")
+        try:  # relative names only, in tmp (see the module docstring)
+            proc = subprocess.run(["make", "-s", f"GEN={name}", f"NAME={name}", "BUILD=build"],
+                                  cwd=tmp, capture_output=True, text=True)
         except FileNotFoundError:
             raise EnvironmentProblem("the C backend needs make and a C compiler; make is not "
                                      "installed (scripts/setup.sh installs both)") from None

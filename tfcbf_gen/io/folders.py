@@ -5,9 +5,13 @@
 
 * **Nothing of the user's is deleted.**  ``out`` must be absent, empty, or a folder an
   earlier generation wrote (it holds our ``manifest.json``) and that holds nothing but the
-  files that manifest lists.  A file or folder the user added (``my_main.c``, ``build/``)
-  makes generation refuse (:class:`~tfcbf_gen.errors.TfcbfError`, exit 2), naming them, with
-  nothing changed: move them out, or generate elsewhere.
+  files that manifest lists: its ``files`` (what generation wrote) and its ``products``
+  (what the folder's own Makefiles make, by exact name: ``<name>.o``, ``lib<name>.a``,
+  ``example/example_host``, ...; derived from the listed files, so they are removed with
+  them, as ``make clean`` would, and ``make`` rebuilds them).  A file or folder the user
+  added (``my_main.c``, ``build/``) makes generation refuse
+  (:class:`~tfcbf_gen.errors.TfcbfError`, exit 2), naming them, with nothing changed: move
+  them out, or generate elsewhere.
 * **Crash-safe.**  The new folder is built beside ``out`` (``.<name>.new-<random>``, files
   ``fsync``-ed), then swapped in with one ``renameat2(RENAME_EXCHANGE)`` (Linux >= 3.15):
   at every instant ``out`` is the complete old or the complete new folder.  The old folder,
@@ -99,20 +103,39 @@ def confined(rel: str) -> bool:
             and all(part not in ("", ".", "..") for part in rel.split("/")))
 
 
-def _manifest_files(root: Path) -> set[str] | None:
-    """The files our manifest in ``root`` lists, or None if it is not our manifest.  A
-    manifest that names anything outside ``root`` (an absolute path, ``..``) is not ours: a
-    planted ``manifest.json`` must not make generation delete files elsewhere."""
-    try:
-        doc = json.loads(read_bytes(root / MANIFEST, MAX_MANIFEST_BYTES, "manifest"))
-        if doc.get("tool") != "tfcbf_gen" or not isinstance(doc.get("files"), list):
-            return None
-        files = doc["files"]
-        if not all(isinstance(f, str) and confined(f) for f in files):
-            return None
-        return set(files) | {MANIFEST}
-    except (OSError, ValueError, AttributeError, TfcbfError):  # a FIFO, huge or not ours
+def _listed(doc) -> tuple[set[str], set[str]] | None:
+    """(files, products) of a parsed manifest, or None if it is not ours: ``files`` a list
+    of confined names, ``products`` (absent in manifests of earlier versions) too."""
+    if not isinstance(doc, dict) or doc.get("tool") != "tfcbf_gen":
         return None
+    files, products = doc.get("files"), doc.get("products", [])
+    if not isinstance(files, list) or not isinstance(products, list):
+        return None
+    if not all(isinstance(f, str) and confined(f) for f in files + products):
+        return None
+    return set(files) | {MANIFEST}, set(products) - set(files) - {MANIFEST}
+
+
+def _manifest(root: Path) -> tuple[set[str], set[str]] | None:
+    """(files, products) our manifest in ``root`` lists, or None if it is not our manifest.
+    A manifest that names anything outside ``root`` (an absolute path, ``..``) is not ours:
+    a planted ``manifest.json`` must not make generation delete files elsewhere."""
+    try:
+        return _listed(json.loads(read_bytes(root / MANIFEST, MAX_MANIFEST_BYTES, "manifest")))
+    except (OSError, ValueError, TfcbfError):  # a FIFO, huge or not ours
+        return None
+
+
+def _manifest_files(root: Path) -> set[str] | None:
+    """Every name our manifest in ``root`` lists (files and products), or None."""
+    listed = _manifest(root)
+    return None if listed is None else listed[0] | listed[1]
+
+
+def _products_present(root: Path) -> list[str]:
+    """The build products (the manifest's ``products``) really inside ``root``."""
+    listed = _manifest(root)
+    return sorted(listed[1] & _tree(root)[0]) if listed else []
 
 
 def _foreign(root: Path) -> list[str] | None:
@@ -261,7 +284,12 @@ def write_folder(files: dict[str, bytes], out: str | Path) -> Path:
                 raise TfcbfError(f"{out} holds files tfcbf-gen did not write: {shown}; "
                                  "generation replaces the whole folder and never deletes them: "
                                  "move them out of it (nothing was changed)")
+        built = _products_present(target) if target.is_dir() else []
         _swap_in(files, out, target)
+        if built:
+            _note(f"removed the build products of the earlier folder's Makefiles "
+                  f"({', '.join(built[:5])}{' ...' if len(built) > 5 else ''}): make "
+                  "rebuilds them from the new sources")
     return target
 
 
@@ -305,10 +333,18 @@ def _swap_in(files: dict[str, bytes], out: Path, target: Path) -> None:
 
 def diff_folder(files: dict[str, bytes], out: str | Path, max_lines: int = 200) -> list[str]:
     """Unified diff between ``out`` on disk (sub-folders included) and a fresh generation;
-    empty if identical.  A file on disk that is not generated is reported as extra."""
+    empty if identical.  A file on disk that is not generated is reported as extra, except
+    the build products the fresh manifest lists (what ``make`` in the folder made: not a
+    difference of the generated sources, and a regeneration removes them)."""
     out = Path(out)
     lines: list[str] = []
     on_disk = _tree(out)[0] if out.is_dir() else set()
+    try:
+        listed = _listed(json.loads(files.get(MANIFEST, b"")))
+    except ValueError:
+        listed = None
+    if listed is not None:
+        on_disk -= listed[1] - set(files)
     for rel in sorted(set(files) | on_disk):
         new = files.get(rel)
         path = out / rel

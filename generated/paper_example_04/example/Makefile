@@ -2,7 +2,8 @@
 #   make host              -> example_host         (the host's cc, double)
 #   make host REAL=float   -> example_host_float
 #   make m4 [REAL=float]   -> example_m4[_float].elf (arm-none-eabi-gcc, Cortex-M4F)
-#   make run-m4 [REAL=float]  runs it under qemu-system-arm (mps2-an386, semihosting)
+#   make run-m4 [REAL=float]  runs it under $(QEMU) (mps2-an386, semihosting): qemu-system-arm
+#                          on PATH, or give it: make run-m4 QEMU=/path/to/qemu-system-arm
 #   make resources [REAL=float]  M4 stack frames (-fstack-usage) of the controller files and
 #                          the size of the linked example (flash = text + data)
 # The controller sources are the folder's own (..); nothing else is needed.
@@ -31,7 +32,10 @@ example_m4$(SUFFIX).elf: $(SRC) startup_mps2_an386.c mps2_an386.ld $(wildcard ..
 	    -T mps2_an386.ld -nostartfiles --specs=rdimon.specs -Wl,--gc-sections -o $@ -lm
 
 run-m4: example_m4$(SUFFIX).elf
-	qemu-system-arm -M mps2-an386 -nographic -semihosting-config enable=on,target=native -kernel $<
+	@command -v "$(QEMU)" >/dev/null 2>&1 || { \
+	  echo "run-m4: $(QEMU) not found: install qemu-system-arm, or give its path with QEMU=..." >&2; \
+	  exit 127; }
+	"$(QEMU)" -M mps2-an386 -nographic -semihosting-config enable=on,target=native -kernel $<
 
 CONTROLLER = ../paper_example_04.c ../paper_example_04_fns.c ../tfcbf_step.c ../tfcbf_qp.c ../tfcbf_status.c
 resources: example_m4$(SUFFIX).elf
