@@ -113,3 +113,26 @@ def test_a_planted_forbidden_import_breaks_its_contract(copy_root, where, line, 
     broken = r.stdout[r.stdout.index("Broken contracts"):]
     assert contract in broken, r.stdout
     assert named in broken, r.stdout
+
+
+def test_the_delta_cache_key_hashes_every_stage():
+    """The trajectory-delta cache is keyed by the package's source: every stage's files,
+    not only the folder of the module that computes the key."""
+    from tfcbf_gen.control.closed_loop import package_sources
+    hashed = {rel for rel, _ in package_sources()}
+    on_disk = {p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py")}
+    assert hashed == on_disk
+    assert {"lang/syntax.py", "design/auto.py", "codegen/generate.py", "api.py"} <= hashed
+
+
+def test_help_loads_neither_casadi_nor_scipy_and_the_cli_package_runs():
+    code = ("import sys, runpy; sys.argv = ['tfcbf-gen', '--help']\n"
+            "try:\n    runpy.run_module('tfcbf_gen', run_name='__main__')\n"
+            "except SystemExit:\n    pass\n"
+            "heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('casadi', 'scipy'))\n"
+            "print('HEAVY', heavy)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert "HEAVY []" in r.stdout, r.stdout + r.stderr
+    r = subprocess.run([sys.executable, "-m", "tfcbf_gen.cli", "--version"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0 and "tfcbf" in (r.stdout + r.stderr), r.stdout + r.stderr

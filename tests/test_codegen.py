@@ -925,10 +925,28 @@ def test_the_generator_refuses_weights_or_a_box_the_qp_would_reject():
     from tfcbf_gen.errors import SpecError
 
     a = load_spec(SPECS / "paper_example.toml").agents[0]
-    codegen._check_qp_data(a)  # as the parser leaves it: accepted
+    codegen.check_qp_data(a)  # as the parser leaves it: accepted
     bad = [dataclasses.replace(a, tuning=dataclasses.replace(a.tuning, input_weight=0.0)),
            dataclasses.replace(a, tuning=dataclasses.replace(a.tuning, slack_weight=1e-50)),
            dataclasses.replace(a, u_min=(-1.0, 2.0, -1.0), u_max=(1.0, 1.0, 1.0))]
     for agent, real in zip(bad, ("double", "float", "double")):
         with pytest.raises(SpecError, match=f"fail the QP's check in {real}"):
-            codegen._check_qp_data(agent)
+            codegen.check_qp_data(agent)
+
+
+def test_generate_checks_the_qp_data_before_running_the_closed_loop(tmp_path):
+    """tfcbf_gen.generate on a design built in code with a zero input weight: the located
+    SpecError of the QP data check, not a ZeroDivisionError of the Python closed loop that
+    records the example's inputs (it ran first)."""
+    import dataclasses
+
+    from tfcbf_gen.errors import SpecError
+
+    spec = load_spec(SPECS / "paper_example.toml")
+    a = spec.agents[0]
+    bad = dataclasses.replace(spec, agents=(dataclasses.replace(
+        a, tuning=dataclasses.replace(a.tuning, input_weight=0.0)),) + spec.agents[1:])
+    design = api.build(bad, policy="fixed")
+    with pytest.raises(SpecError, match="fail the QP's check in double"):
+        api.generate(design, tmp_path / "g", delta={n.name: 0.5 for n in spec.agents})
+    assert not (tmp_path / "g").exists()

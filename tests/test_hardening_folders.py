@@ -242,3 +242,25 @@ def test_a_manifest_entry_through_a_link_deletes_nothing_behind_it(tmp_path):
                                      ("a\0b", False)])
 def test_confined_names(rel, ok):
     assert folders.confined(rel) is ok
+
+
+@pytest.mark.parametrize("target_exists", [True, False])
+def test_a_planted_link_at_a_leftover_name_deletes_nothing_behind_it(tmp_path, target_exists):
+    """A symbolic link beside the target named like an interrupted run's leftover
+    (``.g.old-*``) pointing at another generated folder: the next generation neither
+    empties it nor restores it as the target; the folder behind it keeps every file."""
+    other = tmp_path / "elsewhere" / "other"
+    folders.write_folder(FILES, other)
+    before = sorted(str(p.relative_to(other)) for p in other.rglob("*"))
+    out = tmp_path / "out"
+    out.mkdir()
+    g = out / "g"
+    if target_exists:
+        folders.write_folder(FILES, g)
+    (out / ".g.old-planted").symlink_to(other, target_is_directory=True)
+    (out / ".g.new-planted").symlink_to(other, target_is_directory=True)
+    folders.write_folder(dict(FILES, **{"a.c": b"int c;\n"}), g)
+    assert sorted(str(p.relative_to(other)) for p in other.rglob("*")) == before
+    assert (other / "a.c").read_bytes() == b"int a;\n"
+    assert not g.is_symlink() and (g / "a.c").read_bytes() == b"int c;\n"
+    assert (out / ".g.old-planted").is_symlink()  # left alone, and said so

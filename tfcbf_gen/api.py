@@ -37,9 +37,8 @@ def build(spec: Spec | str | Path, policy: str | None = None) -> barrier.Design:
     """The designed controller: Steps A-C for every agent with the values the spec leaves
     out chosen by the design policy (:func:`tfcbf_gen.design.pipeline.build`; ``policy``
     overrides ``[design] policy``: ``"auto"``, the default, or ``"fixed"``)."""
-    from .control.closed_loop import trajectory_delta
-    from .design.pipeline import build as run
-    return run(_spec(spec), policy, trajectory_delta)
+    from .control.closed_loop import build as run
+    return run(_spec(spec), policy)
 
 
 def _design(x) -> barrier.Design:

@@ -163,7 +163,7 @@ def _arrays(prefix: str, arrays: dict[str, tuple[int, str]],
     return out
 
 
-def _check_qp_data(a: Agent) -> None:
+def check_qp_data(a: Agent) -> None:
     """The generated step's QP trusts its weights and box (``tfcbf_qp_solve_row``): they
     must pass the QP's own check in double and rounded to float.  A validated spec always
     does (its accepted ranges); a ``Spec`` built in code might not."""
@@ -184,7 +184,7 @@ def _agent_code(code: AgentCode, shared: dict[tuple[str, int, str], str]) -> tup
     b, prefix = code.barrier, code.prefix
     a = b.agent
     t = a.tuning
-    _check_qp_data(a)
+    check_qp_data(a)
     data = _arrays(prefix, {"input_weight": (a.model.m, _reals(a.input_weight)),
                             "u_min": (a.model.m, _reals(a.u_min)),
                             "u_max": (a.model.m, _reals(a.u_max)),

@@ -19,9 +19,11 @@ import math
 import numpy as np
 
 from ..design.analysis import DeltaEstimate, delta_analytic, delta_sampled, round_up
+from ..design import pipeline
 from ..design.sampled import sampled_guarantee
 from ..errors import SpecError, TfcbfError
 from ..io import cache
+from ..spec.types import Spec
 from ..synthesis.barrier import Design
 from .chatter import LIMIT_FRACTION, LIMIT_RUN, team_chatter
 from .sim import simulate
@@ -116,14 +118,22 @@ def _cache_key(design: Design, qp: str) -> str:
     h = hashlib.sha256(spec.source.encode() + qp.encode())
     # a Spec changed in code (dataclasses.replace) has the same source text
     h.update(repr((spec.dt, spec.horizon, spec.integrator, spec.coupling)).encode())
-    for ab in design.agents:  # the design step's choices (barrier.build and api.build differ)
+    for ab in design.agents:  # the chosen values (the "auto" and "fixed" policies differ)
         a = ab.agent
         h.update(repr((values(a.tuning), values(a.barrier), a.x0, a.u_min, a.u_max,
                        [(d.gamma_0, d.gamma_inf, d.decay) for d in ab.terms])).encode())
-    package = Path(__file__).resolve().parents[1]
-    for src in sorted(package.rglob("*.py")):
-        h.update(src.relative_to(package).as_posix().encode() + src.read_bytes())
+    for rel, src in package_sources():
+        h.update(rel.encode() + src.read_bytes())
     return h.hexdigest()[:32]
+
+
+def package_sources() -> list[tuple[str, "Path"]]:
+    """Every Python source of the package, (path relative to it, path), sorted: what the
+    delta cache key hashes, so that a change anywhere in the package recomputes."""
+    from pathlib import Path
+    import tfcbf_gen
+    package = Path(tfcbf_gen.__file__).resolve().parent
+    return sorted((src.relative_to(package).as_posix(), src) for src in package.rglob("*.py"))
 
 
 def _valid_deltas(design: Design):
@@ -190,6 +200,13 @@ def team_sampled(design, deltas: dict[str, float], qp: str = "tiny") -> dict[str
         g["warnings"] = warn
         out[name] = g
     return out
+
+
+def build(spec: Spec, policy: str | None = None) -> Design:
+    """The designed controller of ``spec`` with the closed-loop measurement of rule 8 wired
+    in: :func:`tfcbf_gen.design.pipeline.build` given :func:`trajectory_delta`.  What
+    ``tfcbf_gen.build`` and the reports build."""
+    return pipeline.build(spec, policy, trajectory_delta)
 
 
 def trajectory_delta(design: Design) -> dict[str, float]:

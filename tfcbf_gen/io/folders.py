@@ -42,6 +42,7 @@ import hashlib
 import json
 import os
 import shutil
+import stat
 import sys
 import tempfile
 from pathlib import Path, PurePosixPath
@@ -153,7 +154,11 @@ def _foreign(root: Path) -> list[str] | None:
 
 
 def _remove_generated(root: Path) -> list[str]:
-    """Delete the files ``root``'s manifest lists and the folders left empty; what is left."""
+    """Delete the files ``root``'s manifest lists and the folders left empty; what is left.
+    ``root`` itself must be a real folder: a symbolic link (one planted at a leftover's name,
+    ``.<name>.old-*``) is never followed, and nothing behind it is deleted."""
+    if not _real_folder(root):
+        return [root.name]
     ours = _manifest_files(root) or set()
     files, _ = _tree(root)  # what is really inside root, links unfollowed
     for rel in sorted(ours & files):  # never a name through a link or outside the folder
@@ -196,16 +201,31 @@ def target_lock(target: Path) -> Iterator[None]:
         os.close(fd)  # releases the lock; the file stays (deleting it would race)
 
 
+def _real_folder(path: Path) -> bool:
+    """``path`` is a folder and not a symbolic link to one."""
+    try:
+        return stat.S_ISDIR(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
 def _recover(target: Path) -> None:
-    """Undo or clean what an interrupted run on ``target`` left beside it."""
+    """Undo or clean what an interrupted run on ``target`` left beside it.  Only real
+    folders count as leftovers: a symbolic link at a leftover's name is neither restored as
+    the target nor emptied (it would lead to files outside the target); it is reported."""
     parent = target.parent
     stem = glob.escape(f".{target.name}")
-    olds = sorted(parent.glob(f"{stem}.old-*"), key=lambda p: p.stat().st_mtime)
+    for p in [*parent.glob(f"{stem}.old-*"), *parent.glob(f"{stem}.new-*")]:
+        if not _real_folder(p):
+            _note(f"left {p} alone: it is not a folder an interrupted run left (a link or a "
+                  "file); remove it yourself")
+    olds = sorted((p for p in parent.glob(f"{stem}.old-*") if _real_folder(p)),
+                  key=lambda p: p.stat().st_mtime)
     if not os.path.lexists(target) and olds:
         os.rename(olds[-1], target)
         _note(f"restored {target} from {olds[-1].name}, left by an interrupted run")
         olds = olds[:-1]
-    for p in parent.glob(f"{stem}.new-*"):
+    for p in (p for p in parent.glob(f"{stem}.new-*") if _real_folder(p)):
         shutil.rmtree(p, ignore_errors=True)
         _note(f"removed {p.name}, a partial folder left by an interrupted run")
     for p in olds:

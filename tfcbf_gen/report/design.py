@@ -98,8 +98,7 @@ def team_json(design: Design) -> dict:
 def suggestions(design: Design) -> dict[str, list[dict]]:
     """For agents whose spec fixes values: what the design step would choose instead
     (the spec with every tuning value "auto"), value by value."""
-    from ..control.closed_loop import trajectory_delta
-    from ..design.pipeline import build
+    from ..control.closed_loop import build
     spec = design.spec
     if not any(a.tuning.given - {"c_tilde", "slack_weight", "input_weight", "constraint",
                                  "sampled_step"}
@@ -113,7 +112,7 @@ def suggestions(design: Design) -> dict[str, list[dict]]:
         replace(a, tuning=replace(a.tuning, given=a.tuning.given & keep_t),
                 barrier=replace(a.barrier, given=a.barrier.given & keep_b))
         for a in spec.agents))
-    other = build(free, "auto", trajectory_delta)
+    other = build(free, "auto")
     out = {}
     for ab, ob in zip(design.agents, other.agents):
         changes = []
