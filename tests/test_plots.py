@@ -83,8 +83,15 @@ def test_trajectory_alone_uses_its_spec(spec, tmp_path):
     check_pngs(plot_all(synthetic(spec), out_dir=tmp_path), tmp_path)
 
 
+def csv_ready(traj: Trajectory) -> Trajectory:
+    """A CSV holds finite values and inf barriers only (the reader refuses a NaN, issue 24
+    item 2): the NaN of H2 becomes 0 in the file."""
+    traj.H["r2"][np.isnan(traj.H["r2"])] = 0.0
+    return traj
+
+
 def test_from_csv_without_spec(spec, tmp_path):
-    traj = synthetic(spec)
+    traj = csv_ready(synthetic(spec))
     csv = tmp_path / "traj.csv"
     write_csv(csv, traj.columns(), traj.matrix())
     out = tmp_path / "figs"
@@ -92,7 +99,7 @@ def test_from_csv_without_spec(spec, tmp_path):
 
 
 def test_from_csv_with_spec_and_overwrite(spec, tmp_path):
-    traj = synthetic(spec)
+    traj = csv_ready(synthetic(spec))
     csv = tmp_path / "traj.csv"
     write_csv(csv, traj.columns(), traj.matrix())
     out = tmp_path / "figs"

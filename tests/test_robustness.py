@@ -256,13 +256,17 @@ def test_json_shape_and_nan_as_null():
         "operators": [{"text": "G[0,2](a.p[0] <= 3)", "robustness": 1.0},
                       {"text": "F[0,2](a.p[1] >= 1)", "robustness": -1.0}]}}}
     json.dumps(doc, allow_nan=False)
-    x[1, 0] = np.nan
-    r = robustness(spec, make_trajectory(spec, t, {"a": x}))
-    assert math.isnan(r["a"].robustness) and not r["a"].satisfied
+    # a NaN robustness (an operator the samples do not cover) is null
+    r = robustness(spec, make_trajectory(spec, t[:2], {"a": x[:2]}))
+    assert math.isnan(r["a"].robustness) and r["a"].satisfied is None
     doc = robustness_json(r)
     assert doc["agents"]["a"]["robustness"] is None
     assert doc["agents"]["a"]["operators"][0]["robustness"] is None
     json.dumps(doc, allow_nan=False)
+    # a NaN state is no verdict at all (issue 24 item 2; it used to give "violated")
+    x[1, 0] = np.nan
+    with pytest.raises(SpecError, match=r"a\.x0 = nan"):
+        robustness(spec, make_trajectory(spec, t, {"a": x}))
 
 
 def test_results_are_frozen():

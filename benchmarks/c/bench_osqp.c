@@ -2,7 +2,7 @@
  * bench_osqp.c - the per-agent QP through OSQP's own embedded code generation (osqp 1.x,
  * embedded mode 2 = "matrices"), on the QP instances recorded along the Python closed loop.
  *
- * Same QP as tfcbf_gen.control.qp.OsqpQP: z = (u, eps), P = diag(q, p), linear term 0, rows
+ * Same QP as tfcbf_gen.control.qp_reference.OsqpQP: z = (u, eps), P = diag(q, p), linear term 0, rows
  * [a 1] z >= c and the u box; the CSC pattern of A stores a_i at A->x[2 i].  Per instance
  * the a_i are written with osqp_update_data_mat (which refactors the KKT matrix) and the
  * lower bounds (c, lb) with osqp_update_data_vec; then osqp_solve, warm-started from the

@@ -78,7 +78,8 @@ def _plot(data, design, d, out: Path) -> None:
              for k, v in d.items()} if design is not None else {}
     paths = plot_all(data, spec=design.spec if design else None, design=design,
                      eps_max={k: b["target"] for k, b in bound.items()},
-                     fixed_time={k: b["T"] for k, b in bound.items()}, out_dir=out)
+                     fixed_time={k: b["T"] for k, b in bound.items()}, out_dir=out,
+                     warn=lambda note: sys.stderr.write(f"warning: {note}\n"))
     for p in paths:
         sys.stderr.write(f"wrote {p}\n")
 
@@ -112,11 +113,12 @@ def compare(spec_path, as_json: bool, qp: str) -> int:
     return 0
 
 
-def _read_trajectory(trajectory):
-    """The trajectory CSV as a Table; a format error names the CSV, not the spec."""
+def _read_trajectory(trajectory, spec: Spec | None = None):
+    """The trajectory CSV as a Table; a format error names the CSV, not the spec.  With a
+    spec, the CSV's sample spacing must be the spec's dt (a file judged against a spec)."""
     from ..io.trajio import read_csv
     try:
-        return read_csv(trajectory)
+        return read_csv(trajectory, dt=spec.dt if spec is not None else None)
     except SpecError as exc:
         exc.filename = str(trajectory)
         raise
@@ -137,7 +139,7 @@ def _check_columns(table, spec: Spec, filename: str) -> None:
 def robustness(spec_path, trajectory, as_json: bool) -> int:
     from ..report.robustness import robustness_json
     spec = api.load_spec(spec_path)
-    table = _read_trajectory(trajectory)
+    table = _read_trajectory(trajectory, spec)
     result = api.robustness(spec, table)
     _print(reports.to_json(robustness_json(result)) if as_json
            else reports.robustness_text(result))
@@ -145,8 +147,8 @@ def robustness(spec_path, trajectory, as_json: bool) -> int:
 
 
 def plot(trajectory, spec_path, out) -> int:
-    table = _read_trajectory(trajectory)
     spec = api.load_spec(spec_path) if spec_path else None
+    table = _read_trajectory(trajectory, spec)
     if spec is not None:
         _check_columns(table, spec, str(trajectory))
     design = api.build(spec) if spec else None

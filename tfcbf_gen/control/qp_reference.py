@@ -53,7 +53,7 @@ class OsqpQP:
     OSQP's tolerances are absolute/relative residual tolerances, not a
     solution accuracy: on badly scaled data (e.g. ``a_i^2/q_i`` ~ 1e20) it may
     stop with max_iter; on moderately scaled data it agrees with
-    :func:`solve_tiny` to ~1e-6 or better (tests/test_qp.py).
+    :func:`tfcbf_gen.control.qp.solve_tiny` to ~1e-6 or better (tests/test_qp.py).
     """
 
     kind = "osqp"

@@ -47,7 +47,7 @@ A value the spec gives is kept (and checked by ``bounds``); a value left out or 
    plus delta, the deadline is too close for the input bounds (impossible, by that much).
 
 Conditions no tuning can meet are reported with their amount (``impossible``).  With no
-joint room (rule 1) the agent falls back to the fixed rules of :mod:`barrier` (least
+joint room (rule 1) the agent falls back to the fixed rules of :mod:`tfcbf_gen.design.fixed` (least
 violation, as before); a deadline too close keeps the designed values.
 """
 
@@ -84,7 +84,7 @@ T_SHARE = 0.95  # and for 0.95 T: the T reported for the controller's own (small
 class Choice:
     name: str  # "alpha", "gamma_inf[2]", ...
     value: float | str
-    source: str  # "given" (the spec), "designed", "rule" (the fixed rules of barrier.py)
+    source: str  # "given" (the spec), "designed", "rule" (the fixed rules, design/fixed.py)
     reason: str
 
 

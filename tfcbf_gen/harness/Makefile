@@ -15,7 +15,7 @@ $(error GEN and BUILD must be paths without spaces (make splits words at spaces)
 endif
 CC ?= cc
 CFLAGS ?= -O2
-# The flags of the generated folder's own Makefile (rendered from tfcbf_gen/buildflags.py;
+# The flags of the generated folder's own Makefile (rendered from tfcbf_gen/codegen/buildflags.py;
 # -ffp-contract=off: no fused multiply-add, so the C loop computes what the Python loop does).
 STRICT := $(shell sed -n 's/^STRICT = //p' $(GEN)/Makefile)
 CASADI_FLAGS := $(shell sed -n 's/^CASADI_FLAGS = //p' $(GEN)/Makefile)

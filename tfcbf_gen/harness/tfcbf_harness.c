@@ -1,14 +1,14 @@
 /*
  * tfcbf_harness.c - closed-loop simulator in C for a generated controller folder.
  *
- * The same scheme as the Python harness (tfcbf_gen/sim.py): at t_i = i dt every agent
+ * The same scheme as the Python harness (tfcbf_gen/control/sim.py): at t_i = i dt every agent
  * reads the states of its V_k, runs its step function and holds u_k over [t_i, t_i + dt);
  * the team plant xdot = F(x, u) (coupling included) is integrated over the period with one
  * classical RK4 step (or Euler), with the same operation order as the Python code.
  *
  * Output: the trajectory CSV (docs/pipeline.md §5.1) on stdout, or in the file given as the
  * first argument, %.17g, which reads back to the same doubles.  The header spells the
- * columns of tfcbf_gen/columns.py (t, then A.x<i>, A.u<i>, A.H, A.eps per agent); the tests
+ * columns of tfcbf_gen/io/columns.py (t, then A.x<i>, A.u<i>, A.H, A.eps per agent); the tests
  * compare it with that module.
  *
  * Build: see Makefile here (TFCBF_TEAM_HEADER names the generated team header and

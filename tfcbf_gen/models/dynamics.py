@@ -16,7 +16,8 @@ Built-in models:
 * ``custom``: ``f`` and ``g`` given as expressions over the state names, the spec's
   constants and the model's ``params``.
 
-The plant-only coupling ``c_k(x)`` (``[coupling]``) is built in :func:`plant_function`.
+The plant-only coupling ``c_k(x)`` (``[coupling]``) is built in :func:`team_plant` (for a Spec:
+:func:`tfcbf_gen.synthesis.plant.plant_function`).
 """
 
 from __future__ import annotations

@@ -3,7 +3,10 @@
 The planar paths of the agents with a two-component position, start (circle) and end
 (square) markers, heading triangles for robots with an orientation state, equal axes (the
 paper's Fig. 2); with a design, the task regions of :mod:`tfcbf_gen.report.plot_tasks`;
-with ``[safety]``, the obstacles and the samples that violate it.
+with ``[safety]``, the obstacles and the samples that violate it.  A path and its crosses
+are thinned to :data:`~tfcbf_gen.report.canvas.MAX_PATH_POINTS` points
+(:func:`~tfcbf_gen.report.canvas.drawn_path`); the start, end and heading markers and the
+view come from every sample.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
 from matplotlib.path import Path as MplPath
 
-from .canvas import new_figure, no_data
+from .canvas import MAX_PATH_POINTS, drawn_path, new_figure, no_data
 
 _ARROW = np.array([[1.0, 0.0], [-0.6, 0.55], [-0.6, -0.55], [1.0, 0.0]])
 
@@ -56,7 +59,10 @@ def _safety_overlay(ax, series, safety) -> list:
                 hit |= np.hypot(xi - o.center[0], yi - o.center[1]) < o.radius
         marks.append((xi[hit], yi[hit]))
         bad |= hit
-    for xs, ys in marks:
+    for xs, ys in marks:  # at most MAX_PATH_POINTS crosses an agent, evenly chosen
+        if len(xs) > MAX_PATH_POINTS:
+            pick = np.linspace(0, len(xs) - 1, MAX_PATH_POINTS).round().astype(int)
+            xs, ys = xs[pick], ys[pick]
         ax.plot(xs, ys, "x", color="red", ms=6, zorder=5)
     proxies = [Line2D([], [], color="0.6", marker="o", ms=10, alpha=0.5, ls="none",
                       label="obstacle")]
@@ -78,7 +84,8 @@ def paths_figure(t, series, heading_every: float, regions=(), safety=None) -> Fi
             continue
         color = f"C{k % 10}"
         px, py = s.x[:, s.position[0]], s.x[:, s.position[1]]
-        ax.plot(px, py, color=color, lw=1.5, label=s.name)
+        keep = drawn_path(px, py)
+        ax.plot(px[keep], py[keep], color=color, lw=1.5, label=s.name)
         ax.plot(px[0], py[0], "o", color=color, ms=7, mfc="white", mew=1.8)
         ax.plot(px[-1], py[-1], "s", color=color, ms=7)
         if s.heading is not None and heading_every > 0:

@@ -19,8 +19,19 @@ writes into ``DIR``
 * ``slack.png``: the slack ``eps_k`` of each agent over time.
 
 Without a spec (a CSV alone) the agents are found from the column names and every figure
-shows what the columns allow.  Matplotlib is used through its object API with the Agg
-canvas (:mod:`.canvas`; no pyplot, no global backend switch, never a window); every file is written to a
+shows what the columns allow.
+
+Limits (README "Failure behaviour"), so that memory does not grow with what is drawn: at
+most :data:`~.canvas.MAX_AGENTS_DRAWN` agents, the first in spec or column order (a panel is
+264 pixels high; thousands of panels made a canvas of gigabytes); the others are left out,
+each figure says so and ``warn`` is told.  A line over time has at most
+:data:`~.canvas.MAX_POINTS_DRAWN` points: a longer series is drawn through the smallest and
+the largest sample of each of equal buckets (:func:`.canvas.drawn_samples`; spikes and NaN
+gaps survive); a path at most :data:`~.canvas.MAX_PATH_POINTS`
+(:func:`.canvas.drawn_path`); y-ranges and markers are computed from every sample.
+
+Matplotlib is used through its object API with the Agg canvas (:mod:`.canvas`; no pyplot, no
+global backend switch, never a window); every file is written to a
 temporary name in ``DIR`` and moved into place, so a reader never sees a partial PNG.
 """
 
@@ -30,7 +41,7 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING, Callable, Mapping
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -38,7 +49,7 @@ from matplotlib.figure import Figure
 from ..io import columns as schema
 from ..errors import output_error
 from ..io.trajio import Table
-from .canvas import new_figure, no_data, save_png
+from .canvas import MAX_AGENTS_DRAWN, drawn_samples, new_figure, no_data, save_png
 from .plot_paths import design_regions, paths_figure
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -71,7 +82,8 @@ class _Series:
 def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
              design: "Design | None" = None, eps_max: Mapping[str, float] | None = None, *,
              out_dir: str | os.PathLike, heading_every: float | None = None,
-             fixed_time: Mapping[str, float] | None = None) -> list[Path]:
+             fixed_time: Mapping[str, float] | None = None,
+             warn: Callable[[str], None] | None = None) -> list[Path]:
     """Write ``barriers.png``, ``paths.png``, ``inputs.png``, ``slack.png`` into ``out_dir``
     (created if needed); return their paths in that order.
 
@@ -79,12 +91,20 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
     maps them to the fixed-time bound T_k (s), drawn as a vertical line: by t = T_k,
     H^k >= -eps_max^k (Proposition 1);
     ``heading_every`` (s) spaces the heading triangles (default: a round step giving about
-    ten triangles over the run, 10 s for the paper's 90 s)."""
+    ten triangles over the run, 10 s for the paper's 90 s); ``warn`` receives a note when
+    agents are left out (more than :data:`MAX_AGENTS_DRAWN`)."""
     if spec is None and design is not None:
         spec = design.spec
     if spec is None and not isinstance(data, Table):
         spec = getattr(data, "spec", None)
-    t, series = _read(data, spec)
+    names = _names(data, spec)
+    note = ""
+    if len(names) > MAX_AGENTS_DRAWN:
+        note = (f"the first {MAX_AGENTS_DRAWN} of {len(names)} agents are drawn (the limit "
+                "of the figures)")
+        if warn is not None:
+            warn(note)
+    t, series = _read(data, spec, names[:MAX_AGENTS_DRAWN])
     if heading_every is None:
         heading_every = _round_step((t[-1] - t[0]) / 9.0)
     switching = {b.agent.name: tuple(b.switching) for b in design.agents} if design else {}
@@ -93,27 +113,52 @@ def plot_all(data: "Table | Trajectory", spec: "Spec | None" = None,
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:  # e.g. a file of that name
         raise output_error(exc, out, "the figure folder") from None
-    figures = [("barriers.png", _barriers(t, series, eps_max or {}, switching,
-                                          fixed_time or {})),
-               ("paths.png", paths_figure(t, series, heading_every,
-                                          design_regions(design, t, series),
-                                          getattr(spec, "safety", None))),
-               ("inputs.png", _inputs(t, series)),
-               ("slack.png", _slack(t, series))]
+    drawn = {s.name for s in series}
+    regions = [r for r in design_regions(design, t, series) if r.agent in drawn]
+    makers = [("barriers.png", lambda: _barriers(t, series, eps_max or {}, switching,
+                                                 fixed_time or {})),
+              ("paths.png", lambda: paths_figure(t, series, heading_every, regions,
+                                                 getattr(spec, "safety", None))),
+              ("inputs.png", lambda: _inputs(t, series)),
+              ("slack.png", lambda: _slack(t, series))]
     paths = []
-    for name, fig in figures:
+    for name, make in makers:  # one figure alive at a time
+        fig = make()
+        if note:
+            _say(fig, note)
         paths.append(save_png(fig, out / name))
     return paths
+
+
+def _say(fig: Figure, note: str) -> None:
+    """A line at the top of the figure (agents left out), above the laid-out axes."""
+    height = fig.get_figheight()
+    fig.subplots_adjust(top=fig.subplotpars.top - 0.25 / height)
+    fig.text(0.5, 1.0 - 0.05 / height, note, ha="center", va="top", fontsize=8, color="C3")
 
 
 # ------------------------------------------------------------------------------ reading
 
 
-def _read(data, spec) -> tuple[np.ndarray, list[_Series]]:
+def _names(data, spec) -> list[str]:
+    """The agents of the data: the spec's, or those the columns (a Trajectory's keys) name."""
+    if spec is not None:
+        return [a.name for a in spec.agents]
     if isinstance(data, Table):
-        return np.asarray(data.column(schema.TIME), dtype=float), _table_series(data, spec)
+        return _agent_names(data)
     if hasattr(data, "t") and hasattr(data, "x"):
-        return np.asarray(data.t, dtype=float), _trajectory_series(data, spec)
+        return list(data.x)
+    raise TypeError(f"expected a trajio.Table or a sim.Trajectory, got {type(data).__name__}")
+
+
+def _read(data, spec, names: list[str] | None = None) -> tuple[np.ndarray, list[_Series]]:
+    """The time column and the series of ``names`` (default: every agent)."""
+    names = _names(data, spec) if names is None else names
+    if isinstance(data, Table):
+        return (np.asarray(data.column(schema.TIME), dtype=float),
+                _table_series(data, spec, names))
+    if hasattr(data, "t") and hasattr(data, "x"):
+        return np.asarray(data.t, dtype=float), _trajectory_series(data, spec, names)
     raise TypeError(f"expected a trajio.Table or a sim.Trajectory, got {type(data).__name__}")
 
 
@@ -126,8 +171,7 @@ def _agent_names(table: Table) -> list[str]:
     return names
 
 
-def _table_series(table: Table, spec) -> list[_Series]:
-    names = [a.name for a in spec.agents] if spec is not None else _agent_names(table)
+def _table_series(table: Table, spec, names: list[str]) -> list[_Series]:
     out = []
     for name in names:
         opt = {k: table.column(col) if col in table.columns else None
@@ -137,8 +181,7 @@ def _table_series(table: Table, spec) -> list[_Series]:
     return out
 
 
-def _trajectory_series(traj, spec) -> list[_Series]:
-    names = [a.name for a in spec.agents] if spec is not None else list(traj.x)
+def _trajectory_series(traj, spec, names: list[str]) -> list[_Series]:
     n = len(traj.t)
     return [_series(name, np.asarray(traj.x[name]).reshape(n, -1),
                     np.asarray(traj.u.get(name, np.zeros((n, 0)))).reshape(n, -1),
@@ -181,7 +224,8 @@ def _barriers(t, series, eps_max: Mapping[str, float], switching,
             continue
         H = np.asarray(s.H, dtype=float)
         shown = np.where(np.isfinite(H) & (H <= H_CLIP), H, np.nan)
-        ax.plot(t, shown, color="C0", lw=1.4, label=f"$H^{{{s.name}}}$")
+        keep = drawn_samples(shown)
+        ax.plot(t[keep], shown[keep], color="C0", lw=1.4, label=f"$H^{{{s.name}}}$")
         ax.axhline(0.0, color="0.3", lw=0.8)
         levels = [0.0]
         if s.name in eps_max and math.isfinite(eps_max[s.name]):
@@ -239,7 +283,8 @@ def _inputs(t, series) -> Figure:
             continue
         for i in range(s.u.shape[1]):
             label = s.input_names[i] if i < len(s.input_names) else f"u{i}"
-            ax.plot(t, s.u[:, i], lw=1.2, label=label)
+            keep = drawn_samples(s.u[:, i])
+            ax.plot(t[keep], s.u[keep, i], lw=1.2, label=label)
         _input_scale(ax, t, s.u)
         ax.grid(alpha=0.3)
         ax.legend(loc="upper right", fontsize=8, ncol=min(s.u.shape[1], 4))
@@ -276,7 +321,8 @@ def _slack(t, series) -> Figure:
     drawn = 0
     for k, s in enumerate(series):
         if s.eps is not None:
-            ax.plot(t, s.eps, color=f"C{k % 10}", lw=1.2, label=s.name)
+            keep = drawn_samples(s.eps)
+            ax.plot(t[keep], np.asarray(s.eps)[keep], color=f"C{k % 10}", lw=1.2, label=s.name)
             drawn += 1
     if not drawn:
         no_data(ax, "no slack columns (A.eps) in the data")

@@ -26,8 +26,12 @@ Sample times are matched to interval ends with a tolerance of ``1e-9 * dt`` (``d
 spacing of the samples), so ``t = 15`` is inside ``[15, 90]`` although ``1500 * 0.01`` is
 not exactly 15 in binary.  An interval that holds no sample is a :class:`SpecError`.
 
-A non-finite state (NaN) makes the robustness NaN; :func:`robustness_json` writes such a
-value as ``null`` so that the JSON stays standard.
+Every value the monitor evaluates (the times and the states of the spec's agents) must be
+finite: a NaN or infinite one is a :class:`SpecError` naming the column and the sample, not a
+verdict (a CSV is refused earlier, by :func:`tfcbf_gen.io.trajio.read_csv`, at its line).
+The barrier ``H`` is never read, so its ``inf`` (no term active) is no concern here.
+:func:`robustness_json` writes a NaN robustness (an operator that is not covered, below) as
+``null`` so that the JSON stays standard.
 
 Coverage.  An operator is decided by the samples of :func:`needed_time` (``[a, b]``, from
 ``0`` for an until).  When the trajectory does not reach back to its start or forward to its
@@ -96,6 +100,7 @@ def robustness(spec: Spec, data: "Table | Trajectory") -> dict[str, AgentRobustn
     """Robustness of each agent's task at ``t = 0`` on ``data`` (a CSV table or a simulated
     trajectory), in spec order."""
     t, states = _states(spec, data)
+    _check_finite(spec, data, t, states)
     dt = float(np.median(np.diff(t))) if t.size > 1 else spec.dt
     tol = TIME_TOLERANCE * dt
     constants = {k: np.asarray(v, dtype=float) for k, v in spec.constants}
@@ -176,6 +181,22 @@ def _table_states(spec: Spec, table: Table) -> tuple[np.ndarray, dict[str, np.nd
             raise exc
         states[a.name] = np.column_stack([table.column(c) for c in names])
     return np.asarray(table.column(schema.TIME), dtype=float), states
+
+
+def _check_finite(spec: Spec, data, t: np.ndarray, states: Mapping[str, np.ndarray]) -> None:
+    """Refuse a NaN or infinite time or state: it would make a verdict of nothing."""
+    filename = getattr(data, "path", None) or None  # a Table's CSV; a Trajectory has none
+    series = [(schema.TIME, t[:, None])] + [(a.name, states[a.name]) for a in spec.agents]
+    for name, values in series:
+        bad = ~np.isfinite(values)
+        if bad.any():
+            i, j = (int(v[0]) for v in np.nonzero(bad))
+            column = name if name == schema.TIME else schema.state(name, j)
+            when = "" if name == schema.TIME else f" (t = {t[i]:g})"
+            exc = SpecError(f"sample {i}{when}", f"{column} = {float(values[i, j])!r}: the "
+                                                 "trajectory must be finite to be judged")
+            exc.filename = filename
+            raise exc
 
 
 def _trajectory_states(spec: Spec, traj) -> tuple[np.ndarray, dict[str, np.ndarray]]:

@@ -1,4 +1,4 @@
-"""Report formatting: the text and data each command prints (JSON through :mod:`jsonio`).
+"""Report formatting: the text and data each command prints (JSON through :mod:`tfcbf_gen.io.jsonio`).
 
 Everything here returns strings or JSON-ready dicts and never prints; the command bodies in
 :mod:`tfcbf_gen.cli.commands` decide where the output goes.

@@ -1,6 +1,6 @@
 r"""Team-level conflicts: can the tasks of all agents hold together, on all agents' states?
 
-Each agent checks its own barrier in its own ``xbar_k`` (non-emptiness, :mod:`analysis`);
+Each agent checks its own barrier in its own ``xbar_k`` (non-emptiness, :mod:`tfcbf_gen.design.analysis`);
 two agents whose tasks contradict each other through a shared neighbour pass those checks.
 Here the lowered terms of *every* agent are checked jointly.  At an instant ``tau`` the
 terms that must hold are
