@@ -199,7 +199,7 @@ BROKEN = {
         paper_with('task = """\nG[15,90](norm(r1.p + g1 - r2.p) <= 2)',
                    f'task = """\n{LONG} & G[15,90](norm(r1.p + g1 - r2.p) <= 2)'),
         "agents[0].task", "unknown name 'g9'", (1, LONG.index("g9") + 1, "g9")),
-    "mu": (paper_with("mu = 4.0", "mu = 1.0"), "defaults.mu", "mu must lie in (1, 100]", None),
+    "mu": (paper_with("mu = 4.0", "mu = 1.0"), "defaults.mu", "mu must lie in [1.2, 100]", None),
     "typo": (paper_with("slack_weight = 1e6", "slack_wieght = 1e6"), "defaults.slack_wieght",
              "unknown key 'slack_wieght'", None),
     "x0": (paper_with("x0 = [-3.0, 0.0, 0.0]", "x0 = [-3.0, 0.0]"), "agents[1].x0",

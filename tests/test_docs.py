@@ -112,3 +112,24 @@ def test_ci_runs_exactly_the_readme_test_command():
     test_command = commands[1]
     ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert test_command in ci, (test_command, ci)
+
+
+def test_every_range_is_quoted_from_the_range_table():
+    """docs/spec.md (the row of each key) and README "Parameter limits" quote the ranges of
+    validate.RANGES, the table the spec reader enforces them with (issue 24 item 5)."""
+    from tfcbf_gen.spec.validate import RANGES
+    readme = (ROOT / "README.md").read_text()
+    start = readme.index("* Parameter limits")
+    limits = " ".join(readme[start:readme.index("\n* ", start + 1)].split())
+    rows = SPEC_DOC.splitlines()
+    for key, r in RANGES.items():
+        doc_text = r.text() if r.integer else f"`{r.text()}`"
+        if key in ("number", "time"):  # the rules that hold everywhere
+            assert doc_text in SPEC_DOC, key
+        elif key in ("R", "L", "dim"):  # a built-in model's params row
+            assert any(f"`{key}" in row and doc_text in row for row in rows
+                       if row.startswith("| params |")), key
+        else:
+            assert any(doc_text in row for row in rows if row.startswith(f"| `{key}` |")), key
+        readme_text = f"`{key}`: {r.text()}" if r.integer else f"`{r.text(key)}`"
+        assert readme_text in limits, (key, readme_text)

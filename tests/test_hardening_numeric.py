@@ -332,7 +332,7 @@ def test_item12_bom_csv_and_messages_name_the_right_file(tmp_path):
 
 def test_item12_sup_h_limit_has_its_own_message():
     with pytest.raises(SpecError, match="above the limit 1e\\+09 of the tool"):
-        build_fixed(parse_spec(one(task="F[0,3](1e12 * a.p[0] >= 1e12)")))
+        build_fixed(parse_spec(one(task="F[0,3](1e9 * a.p[0] >= 1e9)")))  # sup h = 5e9
 
 
 # ----------------------------------------------------------------------------- item 13

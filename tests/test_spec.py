@@ -190,15 +190,15 @@ def test_interval_on_a_later_line_of_the_task():
 
 
 @pytest.mark.parametrize("where_table, value", [("defaults", "1.0"), ("defaults", "0.5"),
-                                                ("defaults", "-4"), ("defaults", "100.5"),
+                                                ("defaults", "-4"), ("defaults", "100.5"), ("defaults", "1.1"),
                                                 ("defaults", "1e6")])
 def test_mu_must_lie_in_one_to_hundred(where_table, value):
     """mu > 100 also overflowed c^mu in the paper's bounds (found by fuzzing)."""
-    refused(mini(tables=f"[defaults]\nmu = {value}\n"), "defaults.mu", "mu must lie in (1, 100]")
+    refused(mini(tables=f"[defaults]\nmu = {value}\n"), "defaults.mu", "mu must lie in [1.2, 100]")
 
 
 def test_mu_per_agent():
-    refused(mini(b="mu = 1\n"), "agents[1].mu", "mu must lie in (1, 100] (gamma_2 = 1 - 1/mu > 0")
+    refused(mini(b="mu = 1\n"), "agents[1].mu", "mu must lie in [1.2, 100] (gamma_2 = 1 - 1/mu >= 1/6")
 
 
 @pytest.mark.parametrize("key", ["alpha", "beta", "eta", "slack_weight"])
@@ -560,7 +560,11 @@ def test_binary_garbage(tmp_path):
 def test_non_utf8(tmp_path):
     p = tmp_path / "latin1.toml"
     p.write_bytes('name = "café"\n'.encode("latin-1"))
-    _load_refused(p, "not UTF-8 text (byte 11)")
+    with pytest.raises(SpecError) as info:
+        load_spec(p)
+    err = info.value
+    assert "not UTF-8 text (byte 11)" in err.what and err.location.path == "line 1, column 12"
+    assert err.render(str(p)) == f"{p}: error: line 1, column 12: {err.what}"
 
 
 def test_file_larger_than_one_mebibyte(tmp_path):

@@ -9,7 +9,12 @@ changes this (its options: casadi_real, casadi_int, infinity, nan, real_min, ...
 literals or maths), so :func:`float_clean` rewrites the text it generates:
 
 * every floating literal ``L`` in code becomes ``TFCBF_R(L)`` (``L`` in the double build,
-  ``Lf`` in the float build, tfcbf_types.h);
+  ``Lf`` in the float build, tfcbf_types.h); a literal below float's range, which the float
+  build would round to 0 with a warning that ``-Werror`` makes an error, becomes an exact
+  product of literals float holds (:func:`tiny_product`): the same double, and in the float
+  build 0, the float nearest to it, without a warning; a literal beyond float's range is an
+  error (:class:`FloatCleanError`; a checked spec cannot produce one: spec/validate.RANGES
+  and spec/formulas.CONSTANT_LIMIT);
 * every call of a libm function ``f(`` in :data:`MATH_MACROS` becomes ``TFCBF_F(`` (``f`` in
   the double build, ``ff`` in the float build);
 * a function definition of CasADi's that ignores some of its parameters gets
@@ -28,7 +33,12 @@ from __future__ import annotations
 import math
 import re
 
+import numpy as np
+
 from ..errors import TfcbfError
+
+FLT_MAX = float(np.finfo(np.float32).max)  # 3.4028235e38
+FLT_MIN = float(np.finfo(np.float32).tiny)  # 2^-126, the smallest normal float
 
 # libm name -> macro of tfcbf_types.h.  Covers the formula functions (norm, sumsq, dot,
 # sqrt, exp, log, sin, cos), what CasADi emits for them and for the barrier's own operations
@@ -78,8 +88,53 @@ def _code(text: str, edit) -> str:
     return "".join(out)
 
 
+def float_zero(v: float) -> bool:
+    """``v`` is nonzero but float (round to nearest) holds it as 0: |v| <= 2^-150.  A C
+    literal of it in the float build is "truncated to zero" (gcc -Woverflow, clang
+    -Wliteral-range)."""
+    return v != 0.0 and _to_float(v) == 0.0
+
+
+def float_overflow(v: float) -> bool:
+    """``v`` is finite but beyond float's range: its float literal is +-inf ("exceeds the
+    range of float")."""
+    return math.isfinite(v) and not math.isfinite(_to_float(v))
+
+
+def _to_float(v: float) -> float:
+    """``v`` rounded to float (to nearest, ties to even, as a C compiler reads a literal)."""
+    with np.errstate(over="ignore", under="ignore"):
+        return float(np.float32(v))
+
+
+def tiny_product(v: float) -> str:
+    """For ``v`` with :func:`float_zero`: ``(TFCBF_R(m)*TFCBF_R(s)*...)``, ``m = v / s^j``
+    with ``s = 2^-126`` (float's smallest normal number), every factor a normal float.  In
+    double the product is exactly ``v`` (scaling by powers of two is exact, and the compiler
+    folds it), in float it is 0: ``fl(m)`` is at most ``2^(126 j - 150)`` (rounding is
+    monotone, and that power of two is a float), so every partial product stays at most
+    the matching power of two and the last one, at most ``2^-150``, rounds to 0 -- the float
+    nearest ``v``, which is what the float build means by it, and no literal underflows."""
+    assert float_zero(v), v
+    m, j = v, 0
+    while abs(m) < 2.0 ** -60:
+        m *= 2.0 ** 126
+        j += 1
+    return "(" + "*".join([f"TFCBF_R({c_real(m)})"] + [f"TFCBF_R({c_real(FLT_MIN)})"] * j) + ")"
+
+
+def _literal(text: str) -> str:
+    v = float(text)
+    if float_zero(v):
+        return tiny_product(v)
+    if float_overflow(v):
+        raise FloatCleanError(f"CasADi's C holds the constant {text}, beyond float's range "
+                              f"({FLT_MAX:.8g}): the float build cannot hold it")
+    return f"TFCBF_R({text})"
+
+
 def _rewrite(code: str) -> str:
-    code = _FLOAT.sub(lambda m: f"TFCBF_R({m.group(0)})", code)
+    code = _FLOAT.sub(lambda m: _literal(m.group(0)), code)
 
     def call(m: re.Match) -> str:
         name = m.group(1)
@@ -153,8 +208,15 @@ def remaining_double(c_text: str) -> list[str]:
 
 
 def c_real(v: float) -> str:
-    """A C floating literal that reads back as exactly ``v`` (for use inside TFCBF_R)."""
+    """A C floating literal that reads back as exactly ``v`` (for use inside TFCBF_R).  A
+    value the float build cannot hold as a literal (:func:`float_zero`,
+    :func:`float_overflow`) is an error: the spec's ranges (spec/validate.RANGES) keep every
+    number written this way, x0, bounds, weights, gains, times, 0 or a normal float."""
     if math.isinf(v):
         return "TFCBF_INF" if v > 0 else "-TFCBF_INF"
+    if float_zero(v) or float_overflow(v):
+        raise FloatCleanError(f"the value {v!r} of the generated C is beyond float's range "
+                              f"(largest {FLT_MAX:.8g}): its literal would be "
+                              f"{'0' if float_zero(v) else 'infinite'} in the float build")
     text = repr(float(v))
     return text if ("." in text or "e" in text or "n" in text) else text + ".0"

@@ -190,9 +190,9 @@ def _a_binop(node: BinOp, scope: Scope) -> Info:
                                     "inner product of two vectors")
         shape = left.shape or right.shape
         if left.curvature is Curvature.CONST:
-            return Info(shape, _scaled(right, _const_value(node.left, scope)), agents)
+            return Info(shape, _scaled(right, constant_value(node.left, scope)), agents)
         if right.curvature is Curvature.CONST:
-            return Info(shape, _scaled(left, _const_value(node.right, scope)), agents)
+            return Info(shape, _scaled(left, constant_value(node.right, scope)), agents)
         return Info(shape, Curvature.UNKNOWN, agents)
     if op == "/":
         if right.shape:
@@ -259,7 +259,7 @@ def _a_call(node: Call, scope: Scope) -> Info:
     return Info(shape, Curvature.UNKNOWN, agents)  # sin, cos
 
 
-def _const_value(node: Expr, scope: Scope) -> np.ndarray:
+def constant_value(node: Expr, scope: Scope) -> np.ndarray:
     """The value of a constant expression: a 1-D array of its components (finite)."""
     with np.errstate(all="ignore"):
         value = evaluate(node, NUMPY, lambda n: NUMPY.constant(scope.constants[n.name])).ravel()
@@ -269,5 +269,6 @@ def _const_value(node: Expr, scope: Scope) -> np.ndarray:
     return value
 
 
+
 def _const_scalar(node: Expr, scope: Scope) -> float:
-    return _const_value(node, scope).item()
+    return constant_value(node, scope).item()

@@ -20,8 +20,11 @@ _TOKEN = re.compile(
   | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
   | (?P<op><=|>=|==|!=|->|=>|<->|\*\*|&&|\|\||[-+*/^()\[\],.&|<>!~=])
     """,
-    re.VERBOSE,
+    re.VERBOSE | re.ASCII,  # digits and letters are ASCII: 1, not a Unicode digit
 )
+# What runs on from a number token without a space: ``_`` (``1_000``, TOML's digit
+# separator), letters or digits (``0x10``, ``1e``, ``2x``).  Refused as one malformed number.
+_NUMBER_TAIL = re.compile(r"[\w.]+")
 
 # Tokens that are lexed only to be refused with a precise message.
 REFUSED = {
@@ -64,12 +67,29 @@ def tokenize(text: str, where: str) -> list[Token]:
     while pos < n:
         m = _TOKEN.match(text, pos)
         if m is None:
+            hint = " (write numbers with the digits 0-9)" if text[pos].isdigit() else ""
             raise SpecError(Location(where, text, pos, pos + 1),
-                            f"unexpected character {text[pos]!r}")
+                            f"unexpected character {text[pos]!r}{hint}")
         kind = m.lastgroup
         assert kind is not None
+        if kind == "num":
+            tail = _NUMBER_TAIL.match(text, m.end())
+            if tail is not None:
+                raise SpecError(Location(where, text, m.start(), tail.end()),
+                                _malformed(text[m.start():tail.end()]))
         if kind != "ws":
             tokens.append(Token(kind, m.group(), m.start(), m.end()))
         pos = m.end()
     tokens.append(Token("end", "", n, n))
     return tokens
+
+
+def _malformed(run: str) -> str:
+    if "_" in run:
+        return (f"malformed number {run!r}: '_' digit separators are TOML's (in TOML values "
+                f"such as x0 = [1_000]), not part of the formula grammar; write "
+                f"{run.replace('_', '')!r}" if re.fullmatch(r"[0-9_.eE+-]+", run) else
+                f"malformed number {run!r}: a number must not run into a name ('_' digit "
+                "separators are TOML's, not the formula grammar's)")
+    return (f"malformed number {run!r}: write numbers in decimal (1.5, 2e-3), with an "
+            "operator between a number and a name (2 * x)")

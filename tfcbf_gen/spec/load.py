@@ -10,7 +10,6 @@ that typos do not pass silently.
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 from dataclasses import fields
 from pathlib import Path
@@ -18,18 +17,16 @@ from pathlib import Path
 from ..errors import SpecError
 from ..io.fsio import ReadError, read_bytes
 from .model_table import check_full_row_rank, read_model
+from .names import check_agent_name, check_agent_names, check_spec_name
 from .safety_table import read_safety
 from .tasks import check_tstar, operator_psis, read_task
 from .types import (AUTO_BARRIER, AUTO_TUNING, POLICIES, Agent, Analysis, BarrierOptions,
                     Coupling, DesignTargets, Spec, Tuning)
-from .validate import (C_KEYWORDS, RANGES, bounded, check_keys, choice, identifier, in_range,
+from .validate import (RANGES, bounded, check_keys, choice, identifier, in_range, integer,
                        number, numbers, positive, string, table)
 
 MAX_FILE_BYTES = 1 << 20
 MAX_PERIODS = 10_000_000  # ~2.8 h of a 1 kHz loop; memory and time grow linearly
-
-
-SPEC_NAME = re.compile(r"[a-z][a-z0-9_]{0,31}")
 
 _TUNING_KEYS = {f.name for f in fields(Tuning)} - {"given"}
 _BARRIER_KEYS = {f.name for f in fields(BarrierOptions)} - {"given"}
@@ -46,13 +43,25 @@ def load_spec(path: str | Path) -> Spec:
         data = read_bytes(path, MAX_FILE_BYTES, "file")
     except ReadError as exc:
         raise SpecError("", str(exc)) from None
+    bom = 0
     if data.startswith(b"\xef\xbb\xbf"):
-        data = data[3:]  # a UTF-8 byte-order mark (some Windows editors write one)
+        data, bom = data[3:], 3  # a UTF-8 byte-order mark (some Windows editors write one)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise SpecError("", f"not UTF-8 text (byte {exc.start})") from None
+        raise _not_utf8(data, exc, bom) from None
     return parse_spec(text, str(path))
+
+
+def _not_utf8(data: bytes, exc: UnicodeDecodeError, bom: int) -> SpecError:
+    """Where the first byte that is not UTF-8 is: its line and column (in characters, as
+    the TOML reader counts them) and its offset in the file (a byte-order mark included)."""
+    line_start = data.rfind(b"\n", 0, exc.start) + 1
+    line = data.count(b"\n", 0, exc.start) + 1
+    column = len(data[line_start:exc.start].decode("utf-8")) + 1
+    return SpecError(f"line {line}, column {column}",
+                     f"not UTF-8 text (byte {exc.start + bom}): 0x{data[exc.start]:02x} is not "
+                     "valid UTF-8 here; save the spec as UTF-8")
 
 
 def parse_spec(text: str, path: str = "<string>") -> Spec:
@@ -65,10 +74,7 @@ def parse_spec(text: str, path: str = "<string>") -> Spec:
     check_keys(raw, "", _TOP_KEYS)
     if "name" not in raw:
         raise SpecError("name", "missing: every spec needs a name (it becomes the C prefix)")
-    name = string(raw["name"], "name")
-    if not SPEC_NAME.fullmatch(name) or name in C_KEYWORDS:
-        raise SpecError("name", f"{name!r} must match [a-z][a-z0-9_]{{0,31}} and not be a C "
-                                "keyword (it prefixes every generated C symbol and file)")
+    name = check_spec_name(string(raw["name"], "name"))
     description = string(raw.get("description", ""), "description")
     horizon, dt, integrator = _time(table(raw.get("time", {}), "time"))
     constants = _constants(table(raw.get("constants", {}), "constants"))
@@ -111,7 +117,7 @@ def _design(t: dict) -> DesignTargets:
     for key in ("fixed_time", "residual"):
         if key in t and not (isinstance(t[key], str) and choice(t[key], f"design.{key}",
                                                                   ("auto",))):
-            values[key] = positive(t[key], f"design.{key}")
+            values[key] = in_range(positive(t[key], f"design.{key}"), key, f"design.{key}")
     return DesignTargets(**values)
 
 
@@ -120,7 +126,7 @@ def _time(t: dict) -> tuple[float, float, str]:
     for key in ("horizon", "dt"):
         if key not in t:
             raise SpecError(f"time.{key}", "missing")
-    horizon = positive(t["horizon"], "time.horizon")
+    horizon = in_range(positive(t["horizon"], "time.horizon"), "horizon", "time.horizon")
     dt = positive(t["dt"], "time.dt")
     if dt > horizon:
         raise SpecError("time.dt", f"the period {dt} is longer than the horizon {horizon}")
@@ -131,6 +137,7 @@ def _time(t: dict) -> tuple[float, float, str]:
     if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
         raise SpecError("time.dt", f"the horizon {horizon} is not a whole number of periods "
                                    f"of {dt} s")
+    in_range(dt, "dt", "time.dt")  # after the period count, which says more for a tiny dt
     integrator = choice(t.get("integrator", "rk4"), "time.integrator", ("rk4", "euler"))
     return horizon, dt, integrator
 
@@ -141,9 +148,12 @@ def _constants(c: dict) -> tuple:
         where = f"constants.{key}"
         identifier(key, where, "constant name")
         v = c[key]
-        out.append((key, numbers(v, where) if isinstance(v, list) else number(v, where)))
-        if isinstance(v, list) and not v:
-            raise SpecError(where, "an empty vector")
+        if isinstance(v, list):
+            if not v:
+                raise SpecError(where, "an empty vector")
+            out.append((key, bounded(numbers(v, where), where)))
+        else:
+            out.append((key, in_range(number(v, where), "number", where)))
     return tuple(out)
 
 
@@ -188,9 +198,11 @@ def _tuning(t: dict, where: str, base: Tuning) -> Tuning:
 def _tuning_value(key: str, v, w: str):
     if key == "mu":
         x = number(v, w)
-        if not 1 < x <= 100:
-            raise SpecError(w, f"mu must lie in (1, 100] (gamma_2 = 1 - 1/mu > 0; beyond 100 "
-                               f"both exponents are within 1 % of 1), got {x!r}")
+        if x not in RANGES["mu"]:
+            raise SpecError(w, f"mu must lie in {RANGES['mu'].interval()} (gamma_2 = 1 - 1/mu "
+                               f">= 1/6: closer to 1 the design's ultimate bound leaves double "
+                               f"precision; beyond 100 both exponents are within 1 % of 1), "
+                               f"got {x!r}")
         return x
     if key in ("alpha", "beta", "eta", "slack_weight"):
         return positive(v, w)
@@ -275,26 +287,21 @@ def _analysis(t: dict) -> Analysis:
             if not l < h:
                 raise SpecError(f"analysis.domain.upper[{i}]", f"must exceed lower[{i}] = {l}")
         values["domain_lower"], values["domain_upper"] = lo, hi
-    # (lowest, highest): sampling and the time grid cost memory and solver time linearly
-    ranges = {"samples": (2, 1_000_000), "seed": (0, 2**63 - 1), "rho_grid": (2, 10_000)}
-    for key, (lo, hi) in ranges.items():
+    # sampling and the time grid cost memory and solver time linearly (RANGES)
+    for key in ("samples", "seed", "rho_grid"):
         if key in t:
-            v = t[key]
-            if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-                raise SpecError(f"analysis.{key}", f"expected a whole number from {lo} to "
-                                                   f"{hi:,}, got {v!r}")
-            values[key] = v
+            values[key] = integer(t[key], key, f"analysis.{key}")
     if "k" in t:
         x = number(t["k"], "analysis.k")
         if x <= 1:
             raise SpecError("analysis.k", f"the paper's k_k must be > 1, got {x!r}")
-        values["k"] = x
+        values["k"] = in_range(x, "k", "analysis.k")
     if "target_factor" in t:
         x = number(t["target_factor"], "analysis.target_factor")
         if x <= 1:
             raise SpecError("analysis.target_factor", f"must be > 1 (V* itself is reached only "
                                                       f"asymptotically), got {x!r}")
-        values["target_factor"] = x
+        values["target_factor"] = in_range(x, "target_factor", "analysis.target_factor")
     return Analysis(**values)
 
 
@@ -318,9 +325,8 @@ def _agents(raw: list, constants, tuning: Tuning, barrier: BarrierOptions,
         check_keys(a, where, _AGENT_KEYS | _TUNING_KEYS | _BARRIER_KEYS)
         if "name" not in a:
             raise SpecError(f"{where}.name", "missing")
-        name = identifier(a["name"], f"{where}.name", "agent name")
-        if name in names:
-            raise SpecError(f"{where}.name", f"agent name {name!r} is used twice")
+        name = check_agent_name(a["name"], f"{where}.name")
+        check_agent_names(names + [name], [f"agents[{j}].name" for j in range(i + 1)])
         if name in const_names:
             raise SpecError(f"{where}.name", f"{name!r} is also the name of a constant")
         names.append(name)

@@ -12,7 +12,9 @@ from ..errors import SpecError
 from ..lang.curvature import Scope, analyse
 from ..models.dynamics import Model
 from ..lang.parser import parse_expr
-from .validate import check_keys, choice, identifier, number, positive, string, table
+from .formulas import check_constants, check_literals
+from .validate import (check_keys, choice, identifier, in_range, integer, number, positive,
+                       string, table)
 
 
 def read_model(a: dict, where: str, constants) -> Model:
@@ -35,11 +37,11 @@ def _builtin(kind: str, params: dict, where: str) -> Model:
         if key not in params:
             raise SpecError(f"{where}.{key}", f"missing: the {kind} model needs "
                                               f"{', '.join(expected)}")
-        values[key] = positive(params[key], f"{where}.{key}")
-    if kind == "single_integrator":
-        dim = params["dim"]
-        if isinstance(dim, bool) or not isinstance(dim, int) or not 1 <= dim <= 64:
-            raise SpecError(f"{where}.dim", f"expected a whole number from 1 to 64, got {dim!r}")
+        if kind == "single_integrator":  # dim: a whole number
+            values[key] = float(integer(params[key], key, f"{where}.{key}"))
+        else:
+            values[key] = in_range(positive(params[key], f"{where}.{key}"), key,
+                                   f"{where}.{key}")
     return models.builtin(kind, values)
 
 
@@ -61,7 +63,8 @@ def _custom_model(a: dict, where: str, params: dict, constants) -> Model:
     if set(states) & set(inputs):
         raise SpecError(f"{where}.inputs", "a name is both a state and an input")
     pvals = tuple(sorted((identifier(k, f"{where}.params.{k}", "parameter name"),
-                          number(v, f"{where}.params.{k}")) for k, v in params.items()))
+                          in_range(number(v, f"{where}.params.{k}"), "number",
+                                   f"{where}.params.{k}")) for k, v in params.items()))
     outputs_raw = table(a.get("outputs", {}), f"{where}.outputs")
     outputs = []
     for key in sorted(outputs_raw):
@@ -88,6 +91,7 @@ def _custom_model(a: dict, where: str, params: dict, constants) -> Model:
         s = string(text, w)
         node = parse_expr(s, w)
         scope = Scope(w, s, constants=scope_consts, variables={x: 0 for x in states})
+        check_literals(node, scope)
         try:
             info = analyse(node, scope)
         except SpecError as exc:
@@ -98,6 +102,7 @@ def _custom_model(a: dict, where: str, params: dict, constants) -> Model:
             raise exc
         if info.shape != 0:
             raise SpecError(w, "each entry of f and g must be a scalar expression")
+        check_constants(node, scope)
         return node
 
     f_raw = a["f"]

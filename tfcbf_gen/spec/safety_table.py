@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass, replace
 
 from ..errors import SpecError
-from .validate import check_keys, numbers, positive, table
+from .validate import bounded, check_keys, in_range, numbers, positive, table
 
 
 @dataclass(frozen=True)
@@ -38,8 +38,9 @@ def read_safety(raw, agents_raw: list, agents: tuple):
     """(Safety, agents with safety_kappa and the sensing neighbourhood) from the table."""
     t = table(raw, "safety")
     check_keys(t, "safety", {"min_distance", "kappa", "obstacles"})
-    dist = positive(t.get("min_distance", 0.0), "safety.min_distance", strict=False)
-    kappa = positive(t.get("kappa", 1.0), "safety.kappa")
+    dist = in_range(positive(t.get("min_distance", 0.0), "safety.min_distance", strict=False),
+                    "min_distance", "safety.min_distance")
+    kappa = in_range(positive(t.get("kappa", 1.0), "safety.kappa"), "kappa", "safety.kappa")
     dims = set()
     for a in agents:
         if "p" not in dict(a.model.outputs):
@@ -61,16 +62,18 @@ def read_safety(raw, agents_raw: list, agents: tuple):
         check_keys(o, w, {"center", "radius"})
         if "center" not in o or "radius" not in o:
             raise SpecError(w, "needs both 'center' and 'radius'")
-        center = numbers(o["center"], f"{w}.center")
+        center = bounded(numbers(o["center"], f"{w}.center"), f"{w}.center")
         if len(center) != dim:
             raise SpecError(f"{w}.center", f"has {len(center)} components but the positions "
                                            f"p have {dim}")
-        obstacles.append(Obstacle(center, positive(o["radius"], f"{w}.radius")))
+        radius = in_range(positive(o["radius"], f"{w}.radius"), "radius", f"{w}.radius")
+        obstacles.append(Obstacle(center, radius))
     out = []
     for a, a_raw in zip(agents, agents_raw):
         k = None
         if "safety_kappa" in a_raw:
-            k = positive(a_raw["safety_kappa"], f"agents[{a.index}].safety_kappa")
+            w = f"agents[{a.index}].safety_kappa"
+            k = in_range(positive(a_raw["safety_kappa"], w), "safety_kappa", w)
         # the sensing neighbourhood: every agent's position (pairs are all pairs)
         out.append(replace(a, safety_kappa=k,
                            neighbours=tuple(b.name for b in agents

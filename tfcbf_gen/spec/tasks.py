@@ -10,7 +10,8 @@ from ..lang.curvature import Curvature, Scope, analyse
 from ..lang.parser import parse_task
 from ..lang.printer import to_text
 from ..lang.syntax import BinOp, Eventually, Predicate, Task, Until
-from .validate import string
+from .formulas import check_constants, check_literals
+from .validate import in_range, string
 
 
 def predicate_function(pred: Predicate):
@@ -36,6 +37,9 @@ def read_task(a: dict, where: str, me: str, constants, outputs, horizon: float):
     for op in task.operators:
         iv = op.interval
         loc = Location(w, text, *iv.span)
+        for end in (iv.a, iv.b):
+            if end >= 0:
+                in_range(end, "time", loc)
         if not 0 <= iv.a <= iv.b:
             raise SpecError(loc, f"the interval [{iv.a:g},{iv.b:g}] needs 0 <= a <= b")
         if iv.b > horizon:
@@ -50,10 +54,12 @@ def read_task(a: dict, where: str, me: str, constants, outputs, horizon: float):
 
 
 def _check_predicate(pred: Predicate, scope: Scope) -> set[str]:
+    check_literals(pred, scope)
     for side in (pred.lhs, pred.rhs):
         if analyse(side, scope).shape != 0:
             raise scope.error(side, "a predicate compares two scalars; this side is a vector "
                                     "(use norm(...), a component [i], or dot(...))")
+        check_constants(side, scope)
     h = predicate_function(pred)
     info = analyse(h, scope)
     if not info.agents:
