@@ -15,6 +15,7 @@ passes to it (:func:`tfcbf_gen.design.pipeline.build`).
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -108,7 +109,6 @@ def resolve_deltas(design: Design, qp: str = "tiny") -> dict[str, DeltaEstimate]
 def _cache_key(design: Design, qp: str) -> str:
     """Spec text + the design's values + the package's own source: any change recomputes."""
     import hashlib
-    from pathlib import Path
     from dataclasses import fields
 
     def values(obj) -> list:  # a dataclass's fields but the (unordered) set of given keys
@@ -127,10 +127,9 @@ def _cache_key(design: Design, qp: str) -> str:
     return h.hexdigest()[:32]
 
 
-def package_sources() -> list[tuple[str, "Path"]]:
+def package_sources() -> list[tuple[str, Path]]:
     """Every Python source of the package, (path relative to it, path), sorted: what the
     delta cache key hashes, so that a change anywhere in the package recomputes."""
-    from pathlib import Path
     import tfcbf_gen
     package = Path(tfcbf_gen.__file__).resolve().parent
     return sorted((src.relative_to(package).as_posix(), src) for src in package.rglob("*.py"))
