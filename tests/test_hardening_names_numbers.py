@@ -688,21 +688,12 @@ def mutated_specs(draw):
     return path.name, to_toml(doc)
 
 
-# Outside the spec reader (synthesis/team.py, epigraph): a predicate whose sup h over the
-# domain is below -1e6 makes the team NLP's box for z empty; check exits 3.
-_KNOWN_CHECK_CRASH = "Ill-posed problem detected"
-
-
-@pytest.mark.xfail(strict=True, raises=RuntimeError,
-                   reason="synthesis/team.epigraph boxes z in [-1e6, min sup h]: empty for "
-                          "sup h < -1e6 (a predicate that can never hold); not the spec "
-                          "reader's to fix")
-def test_known_check_crash_sup_h_below_minus_1e6():
+def test_a_predicate_that_can_never_hold_is_a_located_error():
     """Found by the property test below: ``a.p[0] >= 1e7`` on the default domain (sup h =
-    -1e7 + 6) is not refused with a located message but crashes the design step's conflict
-    search (with sup h = -2e5 it is a clean error about gamma_inf)."""
+    -1e7 + 6) crashed the design step's conflict search (synthesis/team.epigraph boxed z in
+    [-1e6, min sup h], an empty box) with exit 3; it is now a located error."""
     spec = parse_spec(one(task="G[0,1](a.p[0] >= 1e7) & F[0,3](a.p[0] >= 1)"))
-    with pytest.raises(SpecError):
+    with pytest.raises(SpecError, match="agents"):
         api.build(spec)
 
 
@@ -730,11 +721,6 @@ def test_check_and_generate_never_disagree(case):
     except TfcbfError as exc:
         event(f"check exits {exc.exit_code} ({type(exc).__name__})")
         return  # a clean, one-line error of another kind
-    except RuntimeError as exc:
-        if not _KNOWN_CHECK_CRASH in str(exc):
-            raise
-        event("check exits 3: sup h below -1e6 (test_known_check_crash_sup_h_below_minus_1e6)")
-        return
     event("check exits 0")
     files = controller_files(design, api.deltas(design))  # generate: must not raise
     for f, data in files.items():

@@ -86,14 +86,15 @@ def required(kind: str, tstar: float, off: float, tau: float) -> bool:
 
 def epigraph(h: ca.SX, xs: ca.SX, lo, hi, z_max: float) -> tuple[float, np.ndarray, np.ndarray]:
     """``max z s.t. h_j(x) >= z, lo <= x <= hi``: (min_j h_j at the point found, the point,
-    the multipliers).  ``z`` is boxed in ``[-1e6, z_max]`` (``z_max >= max z``, e.g. the least
-    sup h_j): unbounded, IPOPT's exact-Hessian steps can run z off to infinity."""
+    the multipliers).  ``z`` is boxed in ``[z_min, z_max]`` (``z_max >= max z``, e.g. the least
+    sup h_j; ``z_min = min(-1e6, z_max - 1)``, below it even for a predicate that can never
+    hold): unbounded, IPOPT's exact-Hessian steps can run z off to infinity."""
     z = ca.SX.sym("z")
     finite = np.isfinite(lo) & np.isfinite(hi)
     x0 = np.zeros(len(lo))
     x0[finite] = 0.5 * (lo[finite] + hi[finite])
     res, _ = optim.solve(optim.solvers({"x": ca.vertcat(xs, z), "f": -z, "g": h - z}, "team"),
-                         {"x0": np.append(x0, min(0.0, z_max)), "lbx": np.append(lo, -1e6),
+                         {"x0": np.append(x0, min(0.0, z_max)), "lbx": np.append(lo, min(-1e6, z_max - 1.0)),
                           "ubx": np.append(hi, z_max), "lbg": 0.0, "ubg": np.inf})
     x = np.asarray(res["x"], dtype=float).ravel()[:-1]
     z_at = float(np.min(np.asarray(ca.Function("h", [xs], [h])(x), dtype=float)))
