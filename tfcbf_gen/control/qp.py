@@ -70,6 +70,7 @@ import numpy as np
 
 from ..errors import TfcbfError
 from ..synthesis.status import MESSAGES, Status, check_weights_box
+from ..synthesis.status import finite as _isfinite
 
 __all__ = [
     "QPSolution",
@@ -208,10 +209,6 @@ def _breakpoints(m, a, q, lb, ub, un):
             j -= 1
         w[j + 1] = x
     return w
-
-
-def _isfinite(x: float) -> bool:
-    return -_INF < x < _INF
 
 
 def _check(m, a, c, q, p, lb, ub, un) -> int:

@@ -14,7 +14,7 @@ import tomllib
 from dataclasses import fields
 from pathlib import Path
 
-from ..errors import SpecError
+from ..errors import SpecError, TfcbfError
 from ..io.fsio import ReadError, read_bytes
 from .model_table import check_full_row_rank, read_model
 from .names import check_agent_name, check_agent_names, check_spec_name
@@ -216,7 +216,8 @@ def _tuning_value(key: str, v, w: str):
             raise SpecError(w, f"must lie in (0, 1] (the fraction of the largest ascent of "
                                f"one period that the constraint may demand), got {x!r}")
         return x
-    assert key == "input_weight", key
+    if key != "input_weight":
+        raise TfcbfError(f"internal: no check for the tuning key {key!r}")
     if isinstance(v, list):
         ws = numbers(v, w)
         for i, x in enumerate(ws):
@@ -258,7 +259,8 @@ def _barrier_value(key: str, v, w: str):
         return x
     if key in ("lindemann_margin", "smoothing"):
         return positive(v, w, strict=(key == "smoothing"))
-    assert key == "r_des", key
+    if key != "r_des":
+        raise TfcbfError(f"internal: no check for the barrier key {key!r}")
     if isinstance(v, list):
         return tuple(positive(x, f"{w}[{i}]", strict=False) for i, x in enumerate(numbers(v, w)))
     return positive(v, w, strict=False)

@@ -45,17 +45,18 @@ MESSAGES: dict[int, str] = {int(Status[name]): text for name, text in _TEXTS.ite
 # refuses a configuration the trusted C entry would not check (codegen).
 
 
-def _finite(x: float) -> bool:
+def finite(x: float) -> bool:
+    """Neither NaN nor infinite (the C's test, shared with control.qp)."""
     return -math.inf < x < math.inf
 
 
 def check_weights_box(m, q, p, lb, ub, un) -> int:
     """``tfcbf_qp_check_weights_box``: the checks every exact QP shares, after its rows:
     finite weights and nominal input, then weights > 0, then a non-empty box."""
-    if not _finite(p):
+    if not finite(p):
         return Status.ERR_NONFINITE
     for i in range(m):
-        if not (_finite(q[i]) and _finite(un[i])):
+        if not (finite(q[i]) and finite(un[i])):
             return Status.ERR_NONFINITE
     if not p > 0.0:
         return Status.ERR_WEIGHT
