@@ -609,9 +609,11 @@ def test_builtin_model_parameters():
     refused(mini(replace=(("R = 0.02, ", ""),)), "agents[1].params.R",
             "missing: the omnidirectional model needs L, R")
     refused(mini(replace=(("L = 0.2", "L = -0.2"),)), "agents[1].params.L", "must be > 0")
-    refused(mini(replace=(('model = "omnidirectional"', 'model = "unicycle"'),)),
+    refused(mini(replace=(('model = "omnidirectional"', 'model = "bicycle"'),)),
             "agents[1].model", "expected one of 'omnidirectional', 'single_integrator', "
-                               "'custom', got 'unicycle'")
+                               "'unicycle', 'double_integrator', 'custom', got 'bicycle'")
+    refused(mini(replace=(('model = "omnidirectional"', 'model = "unicycle"'),)),
+            "agents[1].params.R", "unknown key 'R' (allowed here: l)")
 
 
 def test_other_choices():

@@ -38,7 +38,11 @@ INLINE_FLOAT = ("fmin", "fmax")
 
 # Units of the built-in models' states and inputs (the paper's Section IV for the robot).
 _UNITS = {"omnidirectional": {"px": "m", "py": "m", "theta": "rad", "w1": "rad/s",
-                              "w2": "rad/s", "w3": "rad/s"}}
+                              "w2": "rad/s", "w3": "rad/s"},
+          "unicycle": {"px": "m", "py": "m", "theta": "rad", "v": "m/s", "omega": "rad/s"},
+          "double_integrator": {**{f"p{a}": "m" for a in "xyz"},
+                                **{f"v{a}": "m/s" for a in "xyz"},
+                                **{f"a{a}": "m/s^2" for a in "xyz"}}}
 
 
 def _template(name: str) -> str:

@@ -58,7 +58,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from ..spec.types import Spec
 
 H_CLIP = 1e6  # H above this (or not finite) is not drawn
-_INPUT_UNITS = {"omnidirectional": "wheel rate [rad/s]", "single_integrator": "velocity [m/s]"}
+_INPUT_UNITS = {"omnidirectional": "wheel rate [rad/s]", "single_integrator": "velocity [m/s]",
+                "unicycle": "v [m/s], omega [rad/s]", "double_integrator": "acceleration [m/s^2]"}
 
 
 @dataclass(frozen=True)
@@ -199,7 +200,7 @@ def _series(name, x, u, H, eps, spec) -> _Series:
     outputs = dict(model.outputs)
     p = outputs.get("p")
     position = (p[0], p[1]) if p is not None and len(p) == 2 else None
-    heading = 2 if model.kind == "omnidirectional" else None
+    heading = 2 if model.kind in ("omnidirectional", "unicycle") else None
     return _Series(name, x, u, H, eps, model.inputs, _INPUT_UNITS.get(model.kind, ""),
                    position, heading)
 

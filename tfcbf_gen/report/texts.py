@@ -12,7 +12,7 @@ from pathlib import Path
 from ..design import analysis
 from ..control import closed_loop
 from ..harness import run as c_harness
-from . import design as design_report
+from . import design as design_report, lookahead
 from ..io import columns as schema
 from ..io.jsonio import to_json
 from ..errors import TfcbfError
@@ -50,6 +50,7 @@ def check_report(design: Design) -> str:
         lines.append(f"  V_{agent.name} = {{{', '.join(agent.neighbours)}}}, "
                      f"dim xbar = {ab.nbar}")
         lines.append(f"  task: {to_text(agent.task)}")
+        lines += lookahead.check_lines(spec, ab)
         lines.append(f"  tuning: alpha {t.alpha:g}, beta {t.beta:g}, mu {t.mu:g}, eta {t.eta:g}, "
                      f"C~ {t.c_tilde:g}, delta {'auto' if t.delta is None else t.delta}, "
                      f"slack weight {t.slack_weight:g}")
@@ -126,6 +127,7 @@ def bounds_data(design: Design, qp: str = "tiny") -> dict:
         if design.spec.safety is not None:
             from .safety import bounds_entry
             bounds_entry(design.spec, ab, entry)
+        lookahead.bounds_entry(design.spec, ab, entry)
         out[a.name] = entry
     for name, changes in design_report.suggestions(design).items():
         out[name]["design_would_change"] = changes
@@ -156,6 +158,8 @@ def bounds_report(design: Design, as_json: bool = False) -> str:
                    "only least violation guaranteed")
         if "safety" in e:
             verdict = "task satisfaction not claimed: hard safety rows may override the task"
+        elif "velocity_row" in e.get("lookahead", {}):
+            verdict = "task satisfaction not claimed: the velocity row may override the task"
         lines.append(f"  guarantee: {verdict} (worst h_j(t*) - level = {g['worst_margin']:.4g}"
                      + (f"; deadlines before T: {len(g['deadlines_before_T'])}"
                         if g["deadlines_before_T"] else "") + ")")
@@ -180,6 +184,8 @@ def bounds_report(design: Design, as_json: bool = False) -> str:
         if "safety" in e:
             from .safety import bounds_lines
             lines += bounds_lines(e)
+        if "lookahead" in e:
+            lines += lookahead.bounds_lines(e)
         lines += [f"  warning: {w}" for w in e["warnings"]]
         lines += design_report.bounds_lines(e)
     lines += design_report.team_lines(data)

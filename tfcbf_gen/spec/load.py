@@ -16,6 +16,7 @@ from pathlib import Path
 
 from ..errors import SpecError, TfcbfError
 from ..io.fsio import ReadError, read_bytes
+from . import lookahead
 from .model_table import check_full_row_rank, read_model
 from .names import check_agent_name, check_agent_names, check_spec_name
 from .safety_table import read_safety
@@ -102,6 +103,7 @@ def parse_spec(text: str, path: str = "<string>") -> Spec:
             raise SpecError("analysis.domain", f"the domain box has {dims.pop()} components but "
                                                f"agent '{a.name}' has a position p of size "
                                                f"{len(a.model.output_indices('p'))}")
+    agents = lookahead.apply(agents, constants, dt)
     safety = None
     if "safety" in raw:
         safety, agents = read_safety(raw["safety"], agents_raw, agents)
@@ -357,9 +359,28 @@ def _agents(raw: list, constants, tuning: Tuning, barrier: BarrierOptions,
                                                   f"predicate of the task ({count}), got "
                                                   f"{len(b.r_des)}")
         neighbours = tuple(n for n in names if n in deps or n == name)
-        check_full_row_rank(model, x0, where)
         agents.append(Agent(i, name, model, x0, u_min, u_max, task, text, t, b, neighbours))
+    used = _outputs_used(agents)
+    for a in agents:  # the paper's Assumption 4 on the states the tasks read
+        rows = sorted({i for out in used.get(a.name, ()) for i in a.model.output_indices(out)})
+        check_full_row_rank(a.model, a.x0, f"agents[{a.index}]", tuple(rows))
     return tuple(agents)
+
+
+def _outputs_used(agents) -> dict[str, set[str]]:
+    """Agent name -> the outputs any task reads of it (``x`` for the whole state)."""
+    from ..lang.syntax import AgentRef, children
+    used: dict[str, set[str]] = {}
+
+    def walk(node):
+        if isinstance(node, AgentRef):
+            used.setdefault(node.agent, set()).add(node.output)
+        for c in children(node):
+            walk(c)
+
+    for a in agents:
+        walk(a.task)
+    return used
 
 
 def _bounds(a: dict, where: str, m: int) -> tuple[tuple[float, ...], tuple[float, ...]]:

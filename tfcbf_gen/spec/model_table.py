@@ -19,7 +19,8 @@ from .validate import (check_keys, choice, identifier, in_range, integer, number
 
 def read_model(a: dict, where: str, constants) -> Model:
     kind = choice(a.get("model", ""), f"{where}.model",
-                   ("omnidirectional", "single_integrator", "custom"))
+                   ("omnidirectional", "single_integrator", "unicycle", "double_integrator",
+                    "custom"))
     params = table(a.get("params", {}), f"{where}.params")
     if kind != "custom":
         for key in ("states", "inputs", "outputs", "f", "g"):
@@ -32,13 +33,19 @@ def read_model(a: dict, where: str, constants) -> Model:
 def _builtin(kind: str, params: dict, where: str) -> Model:
     expected = models.BUILTIN_PARAMS[kind]
     check_keys(params, where, set(expected))
+    defaults = models.BUILTIN_DEFAULTS.get(kind, {})
     values = {}
     for key in expected:
         if key not in params:
+            if key in defaults:
+                values[key] = defaults[key]
+                continue
+            needed = [k for k in expected if k not in defaults]
             raise SpecError(f"{where}.{key}", f"missing: the {kind} model needs "
-                                              f"{', '.join(expected)}")
-        if kind == "single_integrator":  # dim: a whole number
-            values[key] = float(integer(params[key], key, f"{where}.{key}"))
+                                              f"{', '.join(needed)}")
+        if key == "dim":  # a whole number
+            rng = "di_dim" if kind == "double_integrator" else "dim"
+            values[key] = float(integer(params[key], rng, f"{where}.{key}"))
         else:
             values[key] = in_range(positive(params[key], f"{where}.{key}"), key,
                                    f"{where}.{key}")
@@ -120,14 +127,22 @@ def _custom_model(a: dict, where: str, params: dict, constants) -> Model:
     return Model("custom", states, inputs, tuple(outputs), pvals, f, tuple(g), tuple(constants))
 
 
-def check_full_row_rank(model: Model, x0, where: str) -> None:
-    """The paper's Assumption 4: g_k has full row rank, at x0 and on random states."""
+def check_full_row_rank(model: Model, x0, where: str, rows: tuple[int, ...] = ()) -> None:
+    """The paper's Assumption 4 on a custom model, at x0 and on random states: the rows of
+    ``g`` of the states the tasks read (``rows``; all states when the tasks read ``x`` or
+    every state) have full row rank, so that ``dH/dx g = 0`` only where ``dH/dx = 0`` for
+    every barrier built on them.  All of ``g``'s rows when ``rows`` covers the state:
+    relative degree one everywhere; a subset: the outputs the tasks use are of relative
+    degree one (the other states follow as internal dynamics)."""
     if model.kind != "custom":
-        return  # built-ins: g is invertible (omni: det != 0 for R, L > 0) or the identity
+        return  # built-ins: g is invertible (omni: det != 0 for R, L > 0) or the identity,
+        # or the construction of docs/method.md section 8 gives the control point full reach
     import casadi as ca
     x = ca.SX.sym("x", model.n)
     f, g = model.dynamics(x)
     fn = ca.Function("g", [x], [g])
+    every = not rows or len(rows) == model.n
+    sel = list(range(model.n)) if every else list(rows)
     rng = np.random.default_rng(0)
     points = [np.asarray(x0)] + [np.asarray(x0) + rng.normal(scale=1.0, size=model.n)
                                  for _ in range(16)]
@@ -135,8 +150,21 @@ def check_full_row_rank(model: Model, x0, where: str) -> None:
         G = np.asarray(fn(p), dtype=float).reshape(model.n, model.m)
         if not np.all(np.isfinite(G)):
             raise SpecError(f"{where}.g", f"g is not finite at x = {p.tolist()}")
-        if np.linalg.matrix_rank(G) < model.n:
+        if np.linalg.matrix_rank(G[sel, :]) < len(sel):
             at = "x0" if p is points[0] else f"x = {np.round(p, 3).tolist()}"
-            raise SpecError(f"{where}.g", f"g does not have full row rank at {at} (the paper's "
-                                          f"Assumption 4: dH/dx g = 0 only where dH/dx = 0); "
-                                          f"it needs at least as many inputs as states")
+            if every:
+                raise SpecError(f"{where}.g", f"g does not have full row rank at {at} (the "
+                                              f"paper's Assumption 4: dH/dx g = 0 only where "
+                                              f"dH/dx = 0); it needs at least as many inputs "
+                                              f"as states")
+            names = ", ".join(model.states[i] for i in sel)
+            zero = not np.any(G[sel, :])
+            raise SpecError(f"{where}.g", f"the rows of g of the states the tasks read "
+                                          f"({names}) do not have full row rank at {at} (the "
+                                          f"paper's Assumption 4 on those outputs: each must "
+                                          f"be of relative degree one)"
+                                          + ("; the input reaches them only through other "
+                                             "states (relative degree two): the built-in "
+                                             "unicycle and double_integrator models carry a "
+                                             "look-ahead construction for that "
+                                             "(docs/method.md section 8)" if zero else ""))

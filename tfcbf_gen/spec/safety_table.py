@@ -83,19 +83,27 @@ def read_safety(raw, agents_raw: list, agents: tuple):
 
 
 def _position(a):
-    return [a.x0[i] for i in a.model.output_indices("p")]
+    """The control point at x0 (the position, or q of a look-ahead model)."""
+    return [float(c) for c in a.model.control_point(a.x0)]
 
 
 def _check_initial(agents, dist, obstacles) -> None:
+    """Every hard row holds at x0: on the control points, distances grown by the offsets
+    (tfcbf_gen.synthesis.safety)."""
     for i, a in enumerate(agents):
-        p = _position(a)
+        p, grown = _position(a), " (control points, grown by the look-ahead offsets)"
         for j in range(i + 1, len(agents)):
-            d = math.dist(p, _position(agents[j]))
-            if d < dist:
-                raise SpecError(f"agents[{agents[j].index}].x0", f"starts {d:.6g} from agent "
-                                f"'{a.name}', closer than [safety].min_distance = {dist:g}")
+            b = agents[j]
+            d = math.dist(p, _position(b))
+            need = dist + a.model.offset + b.model.offset
+            if dist > 0 and d < need:
+                raise SpecError(f"agents[{b.index}].x0", f"starts {d:.6g} from agent "
+                                f"'{a.name}', closer than [safety].min_distance = {dist:g}"
+                                + (f" + {need - dist:g}{grown}" if need > dist else ""))
         for k, o in enumerate(obstacles):
             d = math.dist(p, o.center)
-            if d < o.radius:
+            need = o.radius + a.model.offset
+            if d < need:
                 raise SpecError(f"agents[{a.index}].x0", f"starts {d:.6g} from the centre of "
-                                f"safety.obstacles[{k}], inside its radius {o.radius:g}")
+                                f"safety.obstacles[{k}], inside its radius {o.radius:g}"
+                                + (f" + {a.model.offset:g}{grown}" if a.model.offset else ""))

@@ -106,6 +106,15 @@ class Agent:
     barrier: BarrierOptions
     neighbours: tuple[str, ...]  # V_k in spec order (includes the agent itself)
     safety_kappa: float | None = None  # per-agent override of [safety].kappa
+    # the task the barrier enforces: ``task`` tightened for look-ahead agents
+    # (tfcbf_gen.spec.lookahead), with each predicate's margin in task order; None: ``task``
+    control_task: Task | None = None
+    margins: tuple[float, ...] = ()
+
+    @property
+    def enforced_task(self) -> Task:
+        """What the barrier enforces (``task`` unless a look-ahead agent tightened it)."""
+        return self.control_task if self.control_task is not None else self.task
 
     @property
     def input_weight(self) -> tuple[float, ...]:

@@ -199,8 +199,11 @@ RANGES = {
     # [safety] (safety_kappa: per agent)
     "min_distance": Range(0.0, 1e9), "kappa": Range(1e-6, 1e6),
     "safety_kappa": Range(1e-6, 1e6), "radius": Range(0.0, 1e9, lo_open=True),
-    # built-in models' params (omnidirectional R, L in m; single_integrator dim)
+    # built-in models' params (omnidirectional R, L in m; single_integrator dim; unicycle
+    # look-ahead l in m; double_integrator dim 1..3, tau in s, v_max in m/s, kappa_v in 1/s)
     "R": Range(1e-6, 1e6), "L": Range(1e-6, 1e6), "dim": Range(1, 64, integer=True),
+    "l": Range(1e-6, 1e6), "tau": Range(1e-6, 1e6), "v_max": Range(1e-6, 1e6),
+    "kappa_v": Range(1e-6, 1e6), "di_dim": Range(1, 3, integer=True),
 }
 
 

@@ -70,10 +70,11 @@ def eventually_time(a: float, b: float, rule: str | float) -> float:
 
 
 def lower(agent: Agent) -> tuple[Term, ...]:
-    """The terms of ``agent``'s task, in task order."""
+    """The terms of ``agent``'s task, in task order: the task the barrier enforces, tightened
+    where it mentions a look-ahead agent (:mod:`tfcbf_gen.spec.lookahead`)."""
     opts: BarrierOptions = agent.barrier
     terms: list[Term] = []
-    for i, op in enumerate(agent.task.operators):
+    for i, op in enumerate(agent.enforced_task.operators):
         a, b = op.interval.a, op.interval.b
         if isinstance(op, Always):
             terms += [Term(i, Role.ALWAYS, p, Kind.ALWAYS, a, b, a, b) for p in op.psi]

@@ -7,7 +7,9 @@ state).  Each term ``j`` gets
 
 * its predicate function ``h_j`` (:func:`predicate_expr`, docs/method.md §1.1);
 * ``h_j(xbar_0)`` and ``r_j = sup h_j`` over the analysis box (:func:`domain_box`: positions
-  limited by ``[analysis].domain``, other states free), a concave maximisation;
+  limited by ``[analysis].domain``, a double integrator's velocities by ``v_max``, other
+  states free), a concave maximisation (over the control point of a look-ahead agent, which
+  the box reaches: the maximiser is found in ``q``);
 * its ``t*``: the parts of an until share one ``t*`` (docs/method.md §2), and eventually
   terms that two agents share get one common ``t*`` (:func:`shared_eventually`,
   docs/method.md §7.2).
@@ -55,8 +57,8 @@ def stacked_symbols(spec: Spec, names: tuple[str, ...]):
         if isinstance(node, Name):
             return consts[node.name]
         start, model = blocks[node.agent]
-        idx = model.output_indices(node.output)
-        return xs[start + idx[0]] if len(idx) == 1 else ca.vertcat(*[xs[start + i] for i in idx])
+        # the control point for p of a look-ahead model (docs/method.md §8)
+        return model.control_output(node.output, xs[start:start + model.n])
 
     return xs, tuple(offsets), lookup
 
@@ -119,6 +121,9 @@ def domain_box(spec: Spec, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarr
         if "p" in dict(model.outputs):
             idx = list(model.output_indices("p"))
             l[idx], h[idx] = spec.analysis.domain_lower, spec.analysis.domain_upper
+        if model.kind == "double_integrator":  # |v| <= v_max (the velocity row)
+            idx = list(model.output_indices("v"))
+            l[idx], h[idx] = -model.param("v_max"), model.param("v_max")
         lo.append(l)
         hi.append(h)
     return np.concatenate(lo), np.concatenate(hi)

@@ -28,12 +28,22 @@ quadratic ``h(tau) = h + tau hdot + tau^2 |u_k - u_j|^2 >= h (1 - kappa tau)``, 
 omnidirectional robot's velocity turns with theta over the period) the bound holds up to
 ``O(dt^2)``; the tests measure it.
 
+Look-ahead agents (docs/method.md §8.4).  A unicycle's or double integrator's position has
+relative degree two, so a row on ``p`` would have ``a_r = 0`` where it matters.  Its rows
+are written on the control point ``q`` with the distances grown by the offsets
+``o >= |p - q|``: ``|q_k - q_j| >= d + o_k + o_j`` implies ``|p_k - p_j| >= d``, and
+``|q_k - c| >= r + o_k`` implies ``|p_k - c| >= r`` (the triangle inequality).  Both agents
+of a pair evaluate the same ``h_kj``.  A double integrator also has its velocity row
+(:func:`tfcbf_gen.models.dynamics.velocity_row`, label ``velocity <name>``), which keeps
+``|v| <= v_max`` between samples exactly and so makes ``o = tau v_max`` a bound.
+
 Sensing neighbourhood: every agent reads every agent's state (all pairs are checked; the
 states enter ``xbar_k`` like the task neighbours).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -42,6 +52,7 @@ import numpy as np
 from .barrier import AgentBarrier
 from .prepare import stacked_symbols
 from .fastfn import Evaluator
+from ..models.dynamics import velocity_row
 from ..spec.types import Spec
 
 
@@ -59,31 +70,42 @@ class SafetyRows:
 
 
 def build_rows(spec: Spec, ab: AgentBarrier) -> SafetyRows | None:
-    """Agent ``ab.agent``'s safety rows over its ``xbar`` (``ab.neighbours``)."""
+    """Agent ``ab.agent``'s hard rows over its ``xbar`` (``ab.neighbours``): ``[safety]``
+    pairs and obstacles, and a double integrator's velocity row; None if it has none."""
     s = spec.safety
-    if s is None:
-        return None
     agent = ab.agent
-    kappa = agent.safety_kappa if agent.safety_kappa is not None else s.kappa
     xs, offsets, _ = stacked_symbols(spec, ab.neighbours)
 
-    def pos(name):
+    def block(name):
         off = offsets[ab.neighbours.index(name)]
-        idx = spec.agent(name).model.output_indices("p")
-        return ca.vertcat(*[xs[off + i] for i in idx])
+        return xs[off:off + spec.agent(name).model.n]
 
-    pk = pos(agent.name)
+    def point(name):  # the control point: p, or q of a look-ahead model (docs/method.md §8.4)
+        return spec.agent(name).model.control_output("p", block(name))
+
     hs, labels, gains = [], [], []
-    if s.min_distance > 0:
-        for other in ab.neighbours:
-            if other != agent.name:
-                hs.append(ca.sumsqr(pk - pos(other)) - s.min_distance ** 2)
-                labels.append(f"pair {agent.name}-{other}")
-                gains.append(0.5 * kappa)
-    for i, o in enumerate(s.obstacles):
-        hs.append(ca.sumsqr(pk - ca.DM(list(o.center))) - o.radius ** 2)
-        labels.append(f"obstacle {i}")
-        gains.append(kappa)
+    if s is not None:
+        kappa = agent.safety_kappa if agent.safety_kappa is not None else s.kappa
+        pk, ok = point(agent.name), agent.model.offset
+        if s.min_distance > 0:
+            for other in ab.neighbours:
+                if other != agent.name:
+                    d = s.min_distance + ok + spec.agent(other).model.offset
+                    hs.append(ca.sumsqr(pk - point(other)) - d ** 2)
+                    labels.append(f"pair {agent.name}-{other}")
+                    gains.append(0.5 * kappa)
+        for i, o in enumerate(s.obstacles):
+            hs.append(ca.sumsqr(pk - ca.DM(list(o.center))) - (o.radius + ok) ** 2)
+            labels.append(f"obstacle {i}")
+            gains.append(kappa)
+    if agent.model.kind == "double_integrator":
+        a_sq = math.fsum(max(-lo, hi) ** 2 for lo, hi in zip(agent.u_min, agent.u_max))
+        kv, slack = velocity_row(agent.model, spec.dt, a_sq)
+        model = agent.model
+        v = ca.vertcat(*[block(agent.name)[i] for i in model.output_indices("v")])
+        hs.append(model.param("v_max") ** 2 - ca.sumsqr(v) - slack)
+        labels.append(f"velocity {agent.name}")
+        gains.append(kv)
     if not hs:
         return None
     t = ca.SX.sym("t")
@@ -94,8 +116,6 @@ def build_rows(spec: Spec, ab: AgentBarrier) -> SafetyRows | None:
                       ca.densify(ca.jacobian(h, t))],
                      ["xbar", "t"], ["h", "dh_dx", "dh_dt"])
     return SafetyRows(tuple(labels), tuple(gains), fn)
-
-
 class RowEvaluator:
     """Python twin of ``tfcbf_safety_rows`` (runtime/tfcbf_safety.c): the rows (A_r, c_r)
     from h, dh/dx_k, dh/dt and f_k, g_k, in the C's operation order."""
