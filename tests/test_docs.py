@@ -126,10 +126,12 @@ def test_every_range_is_quoted_from_the_range_table():
         doc_text = r.text() if r.integer else f"`{r.text()}`"
         if key in ("number", "time"):  # the rules that hold everywhere
             assert doc_text in SPEC_DOC, key
-        elif key in ("R", "L", "dim"):  # a built-in model's params row
-            assert any(f"`{key}" in row and doc_text in row for row in rows
+        elif key in ("R", "L", "dim", "di_dim"):  # a built-in model's params row
+            name = "dim" if key == "di_dim" else key  # di_dim: a double integrator's dim
+            assert any(f"`{name}" in row and doc_text in row for row in rows
                        if row.startswith("| params |")), key
         else:
             assert any(doc_text in row for row in rows if row.startswith(f"| `{key}` |")), key
-        readme_text = f"`{key}`: {r.text()}" if r.integer else f"`{r.text(key)}`"
+        name = "dim" if key == "di_dim" else key
+        readme_text = f"`{name}`: {r.text()}" if r.integer else f"`{r.text(name)}`"
         assert readme_text in limits, (key, readme_text)

@@ -79,11 +79,11 @@ def lipschitz(node: Expr, agents: frozenset[str],
     if isinstance(node, BinOp) and node.op == "*" or isinstance(node, Call) and node.func == "dot":
         left, right = (node.left, node.right) if isinstance(node, BinOp) else node.args
         for c, e in ((left, right), (right, left)):
-            if _is_constant(c):
+            if is_constant(c):
                 return _scale(lipschitz(e, agents, constant), _norm(constant(c)))
         raise Unbounded(node, "a product of two factors that both depend on states has no "
                               "global Lipschitz bound")
-    if isinstance(node, BinOp) and node.op == "/" and _is_constant(node.right):
+    if isinstance(node, BinOp) and node.op == "/" and is_constant(node.right):
         c = _norm(constant(node.right))
         if c > 0:
             return _scale(lipschitz(node.left, agents, constant), 1.0 / c)
@@ -94,7 +94,8 @@ def lipschitz(node: Expr, agents: frozenset[str],
                           "or dot(c, p) <= b")
 
 
-def _is_constant(node) -> bool:
+def is_constant(node) -> bool:
+    """Whether ``node`` mentions no agent at all."""
     return not mentions(node, _ALL)
 
 

@@ -18,7 +18,9 @@ from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 
+from ..lang.printer import to_text
 from ..lang.syntax import AgentRef, Call, Predicate, children
+from ..spec.tasks import operator_psis
 
 __all__ = ["Region", "task_regions", "draw_regions"]
 
@@ -71,12 +73,15 @@ def _agent_regions(design, ab: "AgentBarrier", t, states) -> list[Region]:
         return []
     if any(n not in states for n in ab.neighbours):
         return []
-    xs, offsets, lookup = stacked_symbols(spec, ab.neighbours)
+    # the task as written, on the positions (not the tightened one on control points)
+    xs, offsets, lookup = stacked_symbols(spec, ab.neighbours, physical=True)
+    written = [p for op in agent.task.operators for psi in operator_psis(op) for p in psi]
     own_p = [ab.own.start + i for i in agent.model.output_indices("p")]
     backend = CasadiBackend()
     regions = []
-    for d in ab.terms:
-        found = _disc(d.term.predicate)
+    for j, d in enumerate(ab.terms):
+        pred = written[j] if len(written) == len(ab.terms) else d.term.predicate
+        found = _disc(pred)
         if found is None:
             continue
         e_node, c_node = found
@@ -99,7 +104,7 @@ def _agent_regions(design, ab: "AgentBarrier", t, states) -> list[Region]:
             continue
         regions.append(Region(agent.name, (float(centre[0]), float(centre[1])),
                               float(cv.ravel()[0]), d.tstar, bool(np.any(others != 0.0)),
-                              d.term.text, (float(p_k[0]), float(p_k[1]))))
+                              to_text(pred), (float(p_k[0]), float(p_k[1]))))
     return regions
 
 

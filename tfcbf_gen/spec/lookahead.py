@@ -29,8 +29,8 @@ import numpy as np
 
 from ..errors import Location, SpecError
 from ..lang.expr import NUMPY, evaluate
-from ..lang.lipschitz import Unbounded, lipschitz
-from ..lang.syntax import BinOp, Num, Predicate, Task, Until
+from ..lang.lipschitz import Unbounded, is_constant, lipschitz
+from ..lang.syntax import BinOp, Call, Num, Predicate, Task, Until
 from .types import Agent
 
 
@@ -70,6 +70,7 @@ def apply(agents: tuple[Agent, ...], constants, dt: float) -> tuple[Agent, ...]:
             margins.append(m)
             if m == 0.0:
                 return pred
+            _check_room(pred, m, constant, Location(where, a.task_text, *pred.span))
             side = BinOp("-" if pred.op == "<=" else "+", pred.rhs, Num(m), pred.rhs.span)
             return replace(pred, rhs=side)
 
@@ -83,6 +84,20 @@ def apply(agents: tuple[Agent, ...], constants, dt: float) -> tuple[Agent, ...]:
         out.append(replace(a, control_task=Task(tuple(ops), a.task.span),
                            margins=tuple(margins)))
     return tuple(out)
+
+
+def _check_room(pred: Predicate, m: float, constant, loc: Location) -> None:
+    """``norm(e) <= c`` tightened to ``norm(e) <= c - m`` must keep room: ``c > m`` (the
+    squared form squares ``c - m``, so a negative one would pass unnoticed there)."""
+    lhs, rhs = (pred.lhs, pred.rhs) if pred.op == "<=" else (pred.rhs, pred.lhs)
+    if not (isinstance(lhs, Call) and lhs.func == "norm") or not is_constant(rhs):
+        return
+    c = float(np.asarray(constant(rhs), dtype=float).ravel()[0])
+    if c - m <= 0.0:
+        raise SpecError(loc, f"the look-ahead offsets tighten this predicate by {m:.6g} "
+                             f"(docs/method.md §8.3), which leaves no room in a radius of "
+                             f"{c:g}: enlarge the region, or shorten the look-ahead (l of a "
+                             "unicycle, tau or v_max of a double integrator)")
 
 
 def _check_velocity_row(a: Agent, dt: float) -> None:

@@ -42,8 +42,10 @@ SUP_H_LIMIT = 1e9  # largest sup h_j accepted (spec.RANGES are chosen against it
 # ------------------------------------------------------------------------------- building
 
 
-def stacked_symbols(spec: Spec, names: tuple[str, ...]):
-    """A stacked SX state for ``names`` and a lookup for agent references into it."""
+def stacked_symbols(spec: Spec, names: tuple[str, ...], physical: bool = False):
+    """A stacked SX state for ``names`` and a lookup for agent references into it: what
+    the barriers see (the control point for ``p`` of a look-ahead agent), or with
+    ``physical`` the outputs' own states (what a figure or a monitor judges)."""
     blocks, offsets, off = {}, [], 0
     xs = ca.SX.sym("xbar", sum(spec.agent(n).model.n for n in names))
     for n in names:
@@ -57,6 +59,10 @@ def stacked_symbols(spec: Spec, names: tuple[str, ...]):
         if isinstance(node, Name):
             return consts[node.name]
         start, model = blocks[node.agent]
+        if physical:
+            idx = model.output_indices(node.output)
+            return xs[start + idx[0]] if len(idx) == 1 else ca.vertcat(*[xs[start + i]
+                                                                          for i in idx])
         # the control point for p of a look-ahead model (docs/method.md §8)
         return model.control_output(node.output, xs[start:start + model.n])
 
