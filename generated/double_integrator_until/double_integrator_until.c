@@ -24,7 +24,9 @@ static const tfcbf_real double_integrator_until_d1_u_max[2] = {TFCBF_R(1.5), TFC
 static const tfcbf_real double_integrator_until_d1_deactivation[3] = {TFCBF_R(12.0), TFCBF_R(12.0), TFCBF_R(30.0)};
 /* Hard rows ([safety]): velocity d1 */
 static const tfcbf_real double_integrator_until_d1_safety_gain[1] = {TFCBF_R(5.0)};
-static const tfcbf_safety_config double_integrator_until_d1_safety = {.r = 1, .gain = double_integrator_until_d1_safety_gain};
+/* nominal input unom = N x_k, N row-major (m x n): a = -v / tau (tau = 0.3 s): dq/dt = 0, the control point held */
+static const tfcbf_real double_integrator_until_d1_safety_nominal[8] = {TFCBF_R(0.0), TFCBF_R(0.0), TFCBF_R(-3.3333333333333335), TFCBF_R(0.0), TFCBF_R(0.0), TFCBF_R(0.0), TFCBF_R(0.0), TFCBF_R(-3.3333333333333335)};
+static const tfcbf_safety_config double_integrator_until_d1_safety = {.r = 1, .gain = double_integrator_until_d1_safety_gain, .nominal = double_integrator_until_d1_safety_nominal};
 
 
 const tfcbf_agent_config double_integrator_until_d1_config = {
@@ -141,8 +143,8 @@ int double_integrator_until_d1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_
         if (double_integrator_until_d1_safety_eval(xbar, t, 1, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
             return TFCBF_ERR_EVAL;
         }
-        return tfcbf_safety_solve(&double_integrator_until_d1_config, &double_integrator_until_d1_safety, 0, work, TFCBF_R(0.0), f,
-                                  g, h, dh_dx, dh_dt, swork, iwork, u, eps);
+        return tfcbf_safety_solve(&double_integrator_until_d1_config, &double_integrator_until_d1_safety, xbar + 0, 0, work,
+                                  TFCBF_R(0.0), f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     }
     if (status != TFCBF_OK) {
         return status;
@@ -156,8 +158,8 @@ int double_integrator_until_d1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_
     if (double_integrator_until_d1_safety_eval(xbar, t, 0, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
         return TFCBF_ERR_EVAL;
     }
-    status = tfcbf_safety_solve(&double_integrator_until_d1_config, &double_integrator_until_d1_safety, 1, work, c, f, g, h,
-                                dh_dx, dh_dt, swork, iwork, u, eps);
+    status = tfcbf_safety_solve(&double_integrator_until_d1_config, &double_integrator_until_d1_safety, xbar + 0, 1, work, c,
+                                f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     /* every input was finite: a non-finite intermediate of the QP is an overflow */
     return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }

@@ -31,13 +31,16 @@ extern "C" {
 
 /* Constant data of one agent's hard rows (written by the generator). */
 typedef struct tfcbf_safety_config {
-    int r;                   /* number of hard rows */
-    const tfcbf_real *gain;  /* r entries: kappa/2 (pair) or kappa (obstacle) */
+    int r;                     /* number of hard rows */
+    const tfcbf_real *gain;    /* r entries: kappa/2 (pair) or kappa (obstacle) */
+    const tfcbf_real *nominal; /* m x n, row-major: the QP's nominal input unom = N x_k
+                                  (a double integrator's -v/tau, docs/method.md §8.2);
+                                  NULL: unom = 0 */
 } tfcbf_safety_config;
 
 /* Work entries for m inputs and r hard rows. */
 #define TFCBF_SAFETY_WORK_SIZE(m, r) \
-    (((r) + 1) * (m) + 2 * ((r) + 1) + TFCBF_QP_WORK_SIZE(m) + TFCBF_QPN_WORK_SIZE(m, r))
+    (((r) + 1) * (m) + 2 * ((r) + 1) + TFCBF_QP_WORK_SIZE(m) + TFCBF_QPN_WORK_SIZE(m, r) + (m))
 #define TFCBF_SAFETY_IWORK_SIZE(m, r) TFCBF_QPN_IWORK_SIZE(m, r)
 
 /*
@@ -45,10 +48,12 @@ typedef struct tfcbf_safety_config {
  * the agent uses it: the row the QP would otherwise get) and solve. active: 0 when no task
  * term is active (a = 0, c = 0; then TFCBF_INACTIVE instead of TFCBF_OK). h: r entries;
  * dh_dx: r x n, column-major (CasADi's layout); dh_dt: r; f: n; g: n x m, column-major.
+ * x: the agent's own state (n entries; read only when scfg->nominal is set).
  * work: TFCBF_SAFETY_WORK_SIZE(m, r), iwork: TFCBF_SAFETY_IWORK_SIZE(m, r). Writes u (m)
  * and eps.
  */
 int tfcbf_safety_solve(const tfcbf_agent_config *cfg, const tfcbf_safety_config *scfg,
+                       const tfcbf_real *x,
                        int active, const tfcbf_real *a, tfcbf_real c, const tfcbf_real *f,
                        const tfcbf_real *g, const tfcbf_real *h, const tfcbf_real *dh_dx,
                        const tfcbf_real *dh_dt, tfcbf_real *work, int *iwork, tfcbf_real *u,

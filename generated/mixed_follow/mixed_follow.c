@@ -141,8 +141,8 @@ int mixed_follow_lead_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, 
         if (mixed_follow_lead_safety_eval(xbar, t, 1, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
             return TFCBF_ERR_EVAL;
         }
-        return tfcbf_safety_solve(&mixed_follow_lead_config, &mixed_follow_lead_safety, 0, work, TFCBF_R(0.0), f,
-                                  g, h, dh_dx, dh_dt, swork, iwork, u, eps);
+        return tfcbf_safety_solve(&mixed_follow_lead_config, &mixed_follow_lead_safety, xbar + 0, 0, work,
+                                  TFCBF_R(0.0), f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     }
     if (status != TFCBF_OK) {
         return status;
@@ -156,8 +156,8 @@ int mixed_follow_lead_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, 
     if (mixed_follow_lead_safety_eval(xbar, t, 0, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
         return TFCBF_ERR_EVAL;
     }
-    status = tfcbf_safety_solve(&mixed_follow_lead_config, &mixed_follow_lead_safety, 1, work, c, f, g, h,
-                                dh_dx, dh_dt, swork, iwork, u, eps);
+    status = tfcbf_safety_solve(&mixed_follow_lead_config, &mixed_follow_lead_safety, xbar + 0, 1, work, c,
+                                f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     /* every input was finite: a non-finite intermediate of the QP is an overflow */
     return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }
@@ -287,8 +287,8 @@ int mixed_follow_uni_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
         if (mixed_follow_uni_safety_eval(xbar, t, 1, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
             return TFCBF_ERR_EVAL;
         }
-        return tfcbf_safety_solve(&mixed_follow_uni_config, &mixed_follow_uni_safety, 0, work, TFCBF_R(0.0), f,
-                                  g, h, dh_dx, dh_dt, swork, iwork, u, eps);
+        return tfcbf_safety_solve(&mixed_follow_uni_config, &mixed_follow_uni_safety, xbar + 3, 0, work,
+                                  TFCBF_R(0.0), f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     }
     if (status != TFCBF_OK) {
         return status;
@@ -302,8 +302,8 @@ int mixed_follow_uni_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (mixed_follow_uni_safety_eval(xbar, t, 0, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
         return TFCBF_ERR_EVAL;
     }
-    status = tfcbf_safety_solve(&mixed_follow_uni_config, &mixed_follow_uni_safety, 1, work, c, f, g, h,
-                                dh_dx, dh_dt, swork, iwork, u, eps);
+    status = tfcbf_safety_solve(&mixed_follow_uni_config, &mixed_follow_uni_safety, xbar + 3, 1, work, c,
+                                f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     /* every input was finite: a non-finite intermediate of the QP is an overflow */
     return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }
@@ -316,7 +316,9 @@ static const tfcbf_real mixed_follow_dbl_u_max[2] = {TFCBF_R(1.5), TFCBF_R(1.5)}
 /* deactivation: equal to mixed_follow_uni_deactivation */
 /* Hard rows ([safety]): pair dbl-lead; pair dbl-uni; velocity dbl */
 static const tfcbf_real mixed_follow_dbl_safety_gain[3] = {TFCBF_R(1.0), TFCBF_R(1.0), TFCBF_R(5.0)};
-static const tfcbf_safety_config mixed_follow_dbl_safety = {.r = 3, .gain = mixed_follow_dbl_safety_gain};
+/* nominal input unom = N x_k, N row-major (m x n): a = -v / tau (tau = 0.3 s): dq/dt = 0, the control point held */
+static const tfcbf_real mixed_follow_dbl_safety_nominal[8] = {TFCBF_R(0.0), TFCBF_R(0.0), TFCBF_R(-3.3333333333333335), TFCBF_R(0.0), TFCBF_R(0.0), TFCBF_R(0.0), TFCBF_R(0.0), TFCBF_R(-3.3333333333333335)};
+static const tfcbf_safety_config mixed_follow_dbl_safety = {.r = 3, .gain = mixed_follow_dbl_safety_gain, .nominal = mixed_follow_dbl_safety_nominal};
 
 
 const tfcbf_agent_config mixed_follow_dbl_config = {
@@ -433,8 +435,8 @@ int mixed_follow_dbl_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
         if (mixed_follow_dbl_safety_eval(xbar, t, 1, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
             return TFCBF_ERR_EVAL;
         }
-        return tfcbf_safety_solve(&mixed_follow_dbl_config, &mixed_follow_dbl_safety, 0, work, TFCBF_R(0.0), f,
-                                  g, h, dh_dx, dh_dt, swork, iwork, u, eps);
+        return tfcbf_safety_solve(&mixed_follow_dbl_config, &mixed_follow_dbl_safety, xbar + 6, 0, work,
+                                  TFCBF_R(0.0), f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     }
     if (status != TFCBF_OK) {
         return status;
@@ -448,8 +450,8 @@ int mixed_follow_dbl_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real *u, t
     if (mixed_follow_dbl_safety_eval(xbar, t, 0, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
         return TFCBF_ERR_EVAL;
     }
-    status = tfcbf_safety_solve(&mixed_follow_dbl_config, &mixed_follow_dbl_safety, 1, work, c, f, g, h,
-                                dh_dx, dh_dt, swork, iwork, u, eps);
+    status = tfcbf_safety_solve(&mixed_follow_dbl_config, &mixed_follow_dbl_safety, xbar + 6, 1, work, c,
+                                f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     /* every input was finite: a non-finite intermediate of the QP is an overflow */
     return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }

@@ -141,8 +141,8 @@ int unicycle_reach_stay_u1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real
         if (unicycle_reach_stay_u1_safety_eval(xbar, t, 1, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
             return TFCBF_ERR_EVAL;
         }
-        return tfcbf_safety_solve(&unicycle_reach_stay_u1_config, &unicycle_reach_stay_u1_safety, 0, work, TFCBF_R(0.0), f,
-                                  g, h, dh_dx, dh_dt, swork, iwork, u, eps);
+        return tfcbf_safety_solve(&unicycle_reach_stay_u1_config, &unicycle_reach_stay_u1_safety, xbar + 0, 0, work,
+                                  TFCBF_R(0.0), f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     }
     if (status != TFCBF_OK) {
         return status;
@@ -156,8 +156,8 @@ int unicycle_reach_stay_u1_step(const tfcbf_real *xbar, tfcbf_real t, tfcbf_real
     if (unicycle_reach_stay_u1_safety_eval(xbar, t, 0, f, g, h, dh_dx, dh_dt) != TFCBF_OK) {
         return TFCBF_ERR_EVAL;
     }
-    status = tfcbf_safety_solve(&unicycle_reach_stay_u1_config, &unicycle_reach_stay_u1_safety, 1, work, c, f, g, h,
-                                dh_dx, dh_dt, swork, iwork, u, eps);
+    status = tfcbf_safety_solve(&unicycle_reach_stay_u1_config, &unicycle_reach_stay_u1_safety, xbar + 0, 1, work, c,
+                                f, g, h, dh_dx, dh_dt, swork, iwork, u, eps);
     /* every input was finite: a non-finite intermediate of the QP is an overflow */
     return status == TFCBF_ERR_NONFINITE ? TFCBF_ERR_OVERFLOW : status;
 }

@@ -210,8 +210,16 @@ def _agent_code(code: AgentCode, shared: dict[tuple[str, int, str], str]) -> tup
     parts = {"safety_data": "", "safety_eval": "", "step": "agent_step.c.in"}
     if code.safety is not None:  # the hard rows: their data, evaluation and one QP
         rows = code.safety
+        nominal, field = "", ""
+        if rows.nominal is not None:  # the QP's nominal input unom = N x_k (m x n)
+            nominal = (f"/* nominal input unom = N x_k, N row-major (m x n): "
+                       f"{ctext.comment(rows.nominal_doc)} */\n"
+                       f"static const tfcbf_real {prefix}_safety_nominal[{len(rows.nominal)}] "
+                       f"= {{{_reals(rows.nominal)}}};\n")
+            field = f", .nominal = {prefix}_safety_nominal"
         subs.update(r=rows.count, rn=rows.count * a.model.n, safety_gain=_reals(rows.gains),
-                    rows_doc="; ".join(rows.labels))
+                    rows_doc="; ".join(rows.labels), safety_nominal=nominal,
+                    safety_nominal_field=field)
         parts = {"safety_data": "agent_safety_data.c.in",
                  "safety_eval": "agent_safety_eval.c.in", "step": "agent_step_safety.c.in"}
     subs.update({k: _template(v).substitute(subs) if v else "" for k, v in parts.items()})

@@ -30,7 +30,17 @@ class SafetyStep:
         ``g`` are the agent's dynamics at x_k, as the task row used them."""
         A, cs, _ = self.evaluate(xbar, t, f, g)
         m = self.m
-        sol = ctrl.qp.solve(a, c, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub)
+        unom = None
+        if self.rows.nominal is not None:  # unom = N x_k, in the C's order
+            x = xbar[ctrl.barrier.own].tolist()
+            N, n = self.rows.nominal, len(x)
+            unom = []
+            for i in range(m):
+                s = 0.0
+                for l in range(n):
+                    s += N[i * n + l] * x[l]
+                unom.append(s)
+        sol = ctrl.qp.solve(a, c, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub, unom)
         u = sol.u.tolist()
         ok = True
         for r in range(self.rows.count):
@@ -44,5 +54,5 @@ class SafetyStep:
             return np.asarray(sol.u, dtype=float), float(sol.eps), 0
         full = solve_rows(np.array([list(a)] + [A[r * m:(r + 1) * m]
                                                 for r in range(self.rows.count)]),
-                          [c] + cs, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub)
+                          [c] + cs, ctrl.q, ctrl.p, ctrl.lb, ctrl.ub, unom)
         return np.array(full.u, dtype=float), float(full.eps), int(full.status)

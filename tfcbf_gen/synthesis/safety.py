@@ -60,9 +60,12 @@ from ..spec.types import Spec
 class SafetyRows:
     """The hard rows of one agent: what each constrains, its share, its CasADi function."""
 
-    labels: tuple[str, ...]  # "pair r1-r2" / "obstacle 0"
+    labels: tuple[str, ...]  # "pair r1-r2" / "obstacle 0" / "velocity d1"
     gains: tuple[float, ...]  # s_r kappa_k
     function: ca.Function  # (xbar, t) -> (h [R], dh_dx [R x n] column-major, dh_dt [R])
+    # the QP's nominal input unom = N x_k, N (m x n) row-major; None: unom = 0
+    nominal: tuple[float, ...] | None = None
+    nominal_doc: str = ""
 
     @property
     def count(self) -> int:
@@ -98,7 +101,11 @@ def build_rows(spec: Spec, ab: AgentBarrier) -> SafetyRows | None:
             hs.append(ca.sumsqr(pk - ca.DM(list(o.center))) - (o.radius + ok) ** 2)
             labels.append(f"obstacle {i}")
             gains.append(kappa)
+    nominal, nominal_doc = None, ""
     if agent.model.kind == "double_integrator":
+        model = agent.model
+        nominal, nominal_doc = _hold_control_point(model), (
+            f"a = -v / tau (tau = {model.param('tau'):g} s): dq/dt = 0, the control point held")
         a_sq = math.fsum(max(-lo, hi) ** 2 for lo, hi in zip(agent.u_min, agent.u_max))
         kv, slack = velocity_row(agent.model, spec.dt, a_sq)
         model = agent.model
@@ -115,7 +122,20 @@ def build_rows(spec: Spec, ab: AgentBarrier) -> SafetyRows | None:
                      [ca.densify(h), ca.densify(ca.jacobian(h, own)),
                       ca.densify(ca.jacobian(h, t))],
                      ["xbar", "t"], ["h", "dh_dx", "dh_dt"])
-    return SafetyRows(tuple(labels), tuple(gains), fn)
+    return SafetyRows(tuple(labels), tuple(gains), fn, nominal, nominal_doc)
+
+
+def _hold_control_point(model) -> tuple[float, ...]:
+    """A double integrator's nominal input ``a = -v / tau`` as ``N x`` (m x n, row-major):
+    the input that holds its control point (``dq/dt = v + tau a = 0``), so that the QP,
+    which stays closest to it, brakes the body once the task rows are slack instead of
+    letting it coast (docs/method.md §8.2).  Then ``dp/dt = (q - p) / tau``: p settles
+    on q with time constant tau."""
+    d, n = model.m, model.n
+    N = [0.0] * (d * n)
+    for i in range(d):
+        N[i * n + d + i] = -1.0 / model.param("tau")
+    return tuple(N)
 class RowEvaluator:
     """Python twin of ``tfcbf_safety_rows`` (runtime/tfcbf_safety.c): the rows (A_r, c_r)
     from h, dh/dx_k, dh/dt and f_k, g_k, in the C's operation order."""

@@ -36,6 +36,7 @@ static void tfcbf_safety_rows(const tfcbf_agent_config *cfg, const tfcbf_safety_
 }
 
 int tfcbf_safety_solve(const tfcbf_agent_config *cfg, const tfcbf_safety_config *scfg,
+                       const tfcbf_real *x,
                        int active, const tfcbf_real *a, tfcbf_real c0, const tfcbf_real *f,
                        const tfcbf_real *g, const tfcbf_real *h, const tfcbf_real *dh_dx,
                        const tfcbf_real *dh_dt, tfcbf_real *work, int *iwork, tfcbf_real *u,
@@ -43,9 +44,19 @@ int tfcbf_safety_solve(const tfcbf_agent_config *cfg, const tfcbf_safety_config 
 {
     const int m = cfg->m, R = scfg->r;
     tfcbf_real *A = work, *c = A + (R + 1) * m, *lams = c + R + 1, *qpw = lams + R + 1,
-               *qpnw = qpw + 2 * m;
-    tfcbf_real s;
-    int i, k, st, ok = 1;
+               *qpnw = qpw + 2 * m, *unom = 0;
+    tfcbf_real s, lam;
+    int i, k, l, st, ok = 1;
+    if (scfg->nominal != 0) { /* unom = N x: the input the QP stays closest to */
+        unom = qpnw + TFCBF_QPN_WORK_SIZE(m, R);
+        for (i = 0; i < m; ++i) {
+            s = TFCBF_R(0.0);
+            for (l = 0; l < cfg->n; ++l) {
+                s += scfg->nominal[i * cfg->n + l] * x[l];
+            }
+            unom[i] = s;
+        }
+    }
     for (k = 0; k < R; ++k) {
         if (!TFCBF_ISFINITE(h[k]) || !TFCBF_ISFINITE(dh_dt[k])) {
             return TFCBF_ERR_NONFINITE;
@@ -56,7 +67,9 @@ int tfcbf_safety_solve(const tfcbf_agent_config *cfg, const tfcbf_safety_config 
     }
     c[0] = c0;
     tfcbf_safety_rows(cfg, scfg, h, dh_dx, dh_dt, f, g, A + m, c + 1);
-    st = tfcbf_step_solve(cfg, A, c[0], qpw, u, eps); /* fast path: the task row alone */
+    /* fast path: the task row alone */
+    st = tfcbf_qp_solve(m, A, c[0], cfg->input_weight, cfg->slack_weight, cfg->u_min,
+                        cfg->u_max, unom, qpw, u, eps, &lam);
     if (st != TFCBF_OK) {
         return st;
     }
@@ -69,7 +82,7 @@ int tfcbf_safety_solve(const tfcbf_agent_config *cfg, const tfcbf_safety_config 
     }
     if (!ok) {
         st = tfcbf_qpn_solve(m, R, A, c, cfg->input_weight, cfg->slack_weight, cfg->u_min,
-                             cfg->u_max, 0, qpnw, iwork, u, eps, lams, 0);
+                             cfg->u_max, unom, qpnw, iwork, u, eps, lams, 0);
     }
     if (st == TFCBF_OK && !active) {
         st = TFCBF_INACTIVE;
