@@ -53,16 +53,31 @@ def accepted_specs() -> list[tuple[str, str]]:
 SPECS = accepted_specs()
 
 
-def midpoint_violation(fn, lo, hi, rng) -> float:
-    """Largest ``l h(a) + (1-l) h(b) - h(l a + (1-l) b)`` beyond the tolerance (<= 0: ok)."""
+def midpoint_violation(fn, lo, hi, rng, shared=()) -> float:
+    """Largest ``l h(a) + (1-l) h(b) - h(l a + (1-l) b)`` beyond the tolerance (<= 0: ok).
+    ``shared``: state indices that a pair shares (a unicycle's heading: its barrier is
+    concave in the control point q = p + l (cos theta, sin theta), and with one theta the
+    midpoint of two states is the midpoint of their control points, docs/method.md §8.1)."""
     worst = -np.inf
     for _ in range(PAIRS):
         a, b = rng.uniform(lo, hi), rng.uniform(lo, hi)
+        b[list(shared)] = a[list(shared)]
         lam = rng.uniform(0.05, 0.95)
         ha, hb, hm = fn(a), fn(b), fn(lam * a + (1 - lam) * b)
         tol = 1e-9 * (1 + np.abs(ha) + np.abs(hb))
         worst = max(worst, float(np.max(lam * ha + (1 - lam) * hb - hm - tol)))
     return worst
+
+
+def _headings(spec, agents) -> list[int]:
+    """Indices of the unicycles' headings in the stacked states of ``agents``."""
+    out, off = [], 0
+    for name in agents:
+        model = spec.agent(name).model
+        if model.kind == "unicycle":
+            out.append(off + 2)
+        off += model.n
+    return out
 
 
 def _box(spec, agents):
@@ -104,9 +119,10 @@ def test_every_accepted_predicate_is_concave(where, text, tmp_path):
     design = build_fixed(spec)
     for ab in design.agents:
         lo, hi = _box(spec, ab.neighbours)
+        shared = _headings(spec, ab.neighbours)
         for j in range(ab.p):
             fn = lambda xb, j=j: float(np.asarray(ab.h_function(xb)).ravel()[j])  # noqa: E731
-            v = midpoint_violation(fn, lo, hi, rng)
+            v = midpoint_violation(fn, lo, hi, rng, shared)
             assert v <= 0, f"{where}: agent {ab.agent.name}, h_{j + 1} = " \
                            f"{ab.terms[j].h_text} is not concave (violation {v:.3g})"
         names = [a.name for a in spec.agents]

@@ -138,6 +138,7 @@ def test_double_build_compiles_to_the_same_code_as_casadis_text(folders, cc_name
     the same instructions and constants.  A literal rewritten to a different value or a
     maths call to another function changes the disassembly."""
     cc = _tool(cc_name)
+    checked = set()
     for name, (design, _, folder) in folders.items():
         fns = []
         for b in design.agents:
@@ -145,16 +146,22 @@ def test_double_build_compiles_to_the_same_code_as_casadis_text(folders, cc_name
         for base, functions in ((f"{name}_fns", fns), (f"{name}_plant",
                                                        [plant_function(design.spec)])):
             raw, _ = codegen.casadi_c(base, functions)
-            assert remaining_double(raw), "CasADi's text has double literals to rewrite"
+            if not remaining_double(raw):  # a plant without constants (a double integrator's)
+                assert remaining_double(float_clean(raw)) == [], (name, base)
+                continue
             clean = float_clean(raw)
             assert remaining_double(clean) == []
             assert (_disassembly(cc, raw, folder, tmp_path, "raw")
                     == _disassembly(cc, clean, folder, tmp_path, "cln")), (name, base)
+            if "TFCBF_R(" not in clean:  # maths calls only (a unicycle's plant: cos, sin)
+                continue
+            checked.add(base)
             wrong = re.sub(r"TFCBF_R\(([^)]*)\)", r"(TFCBF_R(\1) * TFCBF_R(1.5))", clean,
                            count=1)  # one literal with another value
             assert wrong != clean
             assert (_disassembly(cc, raw, folder, tmp_path, "raw")
                     != _disassembly(cc, wrong, folder, tmp_path, "cln")), "the check can fail"
+    assert {f"{n}_fns" for n in folders} <= checked  # every controller has literals to check
 
 
 # ------------------------------------------------------------------------------ the gates
