@@ -76,6 +76,14 @@ def write_points_header(path: Path, design: Design, points) -> Path:
     return path
 
 
+def controller_extras(folder: Path) -> list[Path]:
+    """The runtime files a folder with hard safety rows also compiles (the multi-row QP and
+    tfcbf_safety.c; codegen.SAFETY_RUNTIME_FILES), as its Makefile's CONTROLLER: none for
+    a folder without [safety] rows (the paper example)."""
+    return [Path(folder) / f for f in codegen.SAFETY_RUNTIME_FILES
+            if f.endswith(".c") and (Path(folder) / f).exists()]
+
+
 def build(folder: Path, name: str, header: Path, out: Path, *, target: str, real: str,
           measure: bool = False) -> Path:
     """The points program for ``target`` ('host' or 'm4') and ``real`` ('double'/'float')."""
@@ -83,6 +91,7 @@ def build(folder: Path, name: str, header: Path, out: Path, *, target: str, real
     srcs = [folder / f"{name}.c", folder / f"{name}_fns.c", folder / "tfcbf_step.c",
             folder / "tfcbf_qp.c", folder / "tfcbf_status.c", folder / f"{name}_team.c",
             folder / f"{name}_plant.c", POINTS_C]
+    srcs += controller_extras(folder)
     defs = [f"-DTFCBF_TEAM_HEADER=\"{name}_team.h\"", f"-DTFCBF_TEAM={name}_team",
             f"-DPOINTS_HEADER=\"{header.name}\""]
     defs += ["-DTFCBF_REAL_FLOAT"] if real == "float" else []

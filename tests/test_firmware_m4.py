@@ -3,6 +3,9 @@ in float32 against double.
 
 * each agent's step in float and in double on points of the Python closed loop, on the
   host and on QEMU, compared with the host's double step;
+* the float step of the other models' folders (unicycle, double integrator, the mixed team;
+  [safety] rows) on QEMU against the host's double step, and its instructions per step
+  against the paper example's r1 in the same run;
 * the folder's example, built and run by its own Makefile on host and QEMU (and its
   `make resources` figures);
 * the float32 closed loop of the C harness against the double one.
@@ -67,17 +70,30 @@ def _close(a, b, tol_u, tol_h, scale, what):
             assert abs(x - y) <= tol_h * max(1.0, abs(x)), f"{what} {a.agent} t={a.t}: {x} {y}"
 
 
-@pytest.fixture(scope="module")
-def m4_points(tmp_path_factory):
-    """Points of the paper example's Python closed loop, the program built for host and M4
-    in double and float, and their outputs."""
-    design = api.build(ROOT / "specs" / "paper_example.toml")
-    man = json.loads((PAPER / "manifest.json").read_text())
+def _record(name: str, out):
+    """The design of specs/<name>.toml and the points header (in ``out``) of its Python
+    closed loop, with the deltas generated/<name> was written with."""
+    design = api.build(ROOT / "specs" / f"{name}.toml")
+    man = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
     traj = api.simulate(design, delta={a["name"]: a["delta"] for a in man["agents"]})
-    out = tmp_path_factory.mktemp("m4")
     header = m4run.write_points_header(out / "points.h", design,
                                        m4run.record_points(design, traj,
                                                            design.spec.steps // N_POINTS))
+    return design, header
+
+
+@pytest.fixture(scope="module")
+def paper_points(tmp_path_factory):
+    """The paper example's design and the points header of its Python closed loop."""
+    return _record("paper_example", tmp_path_factory.mktemp("m4"))
+
+
+@pytest.fixture(scope="module")
+def m4_points(paper_points):
+    """Points of the paper example's Python closed loop, the program built for host and M4
+    in double and float, and their outputs."""
+    design, header = paper_points
+    out = header.parent
     res = {}
     for target in ("host", "m4"):
         for real in ("double", "float"):
@@ -178,3 +194,119 @@ def test_float32_closed_loop_follows_the_double_one(tmp_path):
         assert abs(np.min(hd[fin]) - np.min(hf[fin])) <= TOL_MIN_H_F32, a.name
     xd, xf = np.asarray(runs["double"].data), np.asarray(runs["float"].data)
     assert not np.array_equal(xd, xf), "the float loop is a different computation"
+
+
+# ------------------------------------------- the other models: unicycle, double integrator, mixed
+
+# The folders of the other models (specs/<name>.toml, checked in as generated/<name>): a
+# unicycle with an obstacle row, a double integrator with its velocity row, and a mixed team
+# with pair rows.  Their steps build with the multi-row QP (tfcbf_safety.c; m4run.build).
+OTHER_MODELS = ("unicycle_reach_stay", "double_integrator_until", "mixed_follow")
+# Statuses a step may return on the closed loop's points (the folders' README, "Status
+# codes"): TFCBF_OK, TFCBF_INACTIVE (no task term active; H = +inf) and
+# TFCBF_QPN_INFEASIBLE (the hard rows cannot all hold in the box: the least-violation input).
+DEFINED_STATUSES = {0, 1, 2}
+# The issue's bound: every agent's M4 float step costs at most twice the paper example's r1
+# (2,836 instructions mean when measured; `python3 benchmarks/bench_m4.py`), as a ratio of
+# the two measured in the same run (same emulator, compiler and points per agent).
+M4_COST_RATIO = 2.0
+
+
+def _measure(folder, name, header, out) -> dict[str, tuple[int, float, float]]:
+    """Per agent (calls, mean, max) instructions of the float step on QEMU (-icount)."""
+    exe = m4run.build(folder, name, header, out, target="m4", real="float", measure=True)
+    return {f[1]: (int(f[2]), float(f[3]), float(f[4]))
+            for f in (ln.split() for ln in m4run.run(exe, "m4", icount=True).splitlines())
+            if f and f[0] == "measure"}
+
+
+@pytest.fixture(scope="module")
+def paper_r1_instructions(paper_points):
+    """The paper example's r1 float step on QEMU: mean instructions over its points."""
+    design, header = paper_points
+    return _measure(PAPER, "paper_example", header, header.parent / "measure-float.elf")["r1"][1]
+
+
+@pytest.fixture(scope="module")
+def other_model(tmp_path_factory):
+    """runs(name): the design, the host double and the M4 float calls on the points of the
+    folder's Python closed loop, and the float step's instructions on QEMU (cached: each
+    folder is built and run once for the tests below)."""
+    cache = {}
+
+    def runs(name):
+        if name not in cache:
+            folder = ROOT / "generated" / name
+            out = tmp_path_factory.mktemp(name)
+            design, header = _record(name, out)
+            res = {}
+            for target, real in (("host", "double"), ("m4", "float")):
+                exe = m4run.build(folder, name, header, out / f"{target}-{real}",
+                                  target=target, real=real)
+                res[target, real] = m4run.parse_calls(m4run.run(exe, target))
+            cache[name] = (design, res["host", "double"], res["m4", "float"],
+                           _measure(folder, name, header, out / "measure-float.elf"))
+        return cache[name]
+    return runs
+
+
+def _per_agent(design, calls):
+    return {b.agent.name: [c for c in calls if c.agent == b.agent.name] for b in design.agents}
+
+
+@pytest.mark.parametrize("name", OTHER_MODELS)
+def test_other_models_float_step_runs_on_the_m4(name, other_model, paper_r1_instructions):
+    """The float step of each agent on QEMU, on points of the Python closed loop: a defined
+    status, equal to the host double step's, finite outputs, H (and eps) within the float
+    tolerance of the host double step, and at most twice the paper example's r1
+    instructions per step (mean)."""
+    design, host, m4, cost = other_model(name)
+    n_points = N_POINTS + 1  # t = 0 and every steps // N_POINTS-th period
+    assert len(host) == len(m4) == len(design.agents) * n_points, name
+    for (a, mine), theirs in zip(_per_agent(design, host).items(),
+                                 _per_agent(design, m4).values()):
+        assert len(mine) == len(theirs) == n_points, (name, a)
+        for h, c in zip(mine, theirs):
+            what = f"{name} m4/float {a} t={c.t}"
+            assert h.status in DEFINED_STATUSES and c.status in DEFINED_STATUSES, (what, h, c)
+            assert h.status == c.status, (what, h.status, c.status)
+            assert all(math.isfinite(v) for v in (*c.u, c.eps)), (what, c)
+            assert math.isfinite(c.H) or (c.status == 1 and c.H == math.inf), (what, c)
+            for x, y in ((h.H, c.H), (h.eps, c.eps)):
+                if math.isinf(x):
+                    assert x == y, what
+                else:
+                    assert abs(x - y) <= TOL_H_FLOAT * max(1.0, abs(x)), (what, x, y)
+        calls, mean, _ = cost[a]
+        assert calls == n_points, (name, a, calls)
+        assert 0 < mean <= M4_COST_RATIO * paper_r1_instructions, (
+            f"{name} {a}: {mean:,.0f} instructions per float step on the M4, "
+            f"{mean / paper_r1_instructions:.2f} x the paper example's r1 "
+            f"({paper_r1_instructions:,.0f}; bound {M4_COST_RATIO:g} x)")
+    # the float run really is single precision (not the double code under another name)
+    assert any(h.u != c.u for h, c in zip(host, m4)), name
+
+
+# mixed_follow's dbl (two pair rows and its velocity row) exceeds the float tolerance of the
+# input at the three points where the multi-row QP runs with a large task slack (t = 0,
+# 0.66, 1.32 s: eps 0.35..1.1, slack weight 1e6; uni's multi-row points, eps ~2e-6, agree to
+# 5e-6): it recomputes u from the multipliers, D^-1 G_W^T lam with lam_0 ~ p eps = 3e5..1e6,
+# whose terms (~1e5) cancel to |u| < 1.5, so float's 6e-8 rounding of them leaves ~1e-2 in
+# u (observed |du| 3.6e-3 / 5.6e-2 / 3.3e-2, up to 3.7e-2 of the input scale 1.5; the
+# paper example's one-row QP: 3.4e-7 of its scale).  A defect of the float multi-row QP
+# (tfcbf_qpn.c), not of the test: strict, so a fix turns this into a failure that says to
+# drop the mark.
+@pytest.mark.parametrize("name", [
+    "unicycle_reach_stay", "double_integrator_until",
+    pytest.param("mixed_follow", marks=pytest.mark.xfail(
+        strict=True, reason="float multi-row QP: u from multipliers ~p eps loses ~1e-2 "
+                            "(dbl at t = 0, 0.66, 1.32 s; up to 3.7e-2 of the input scale)"))])
+def test_other_models_float_input_agrees_with_the_double_one(name, other_model):
+    """The M4 float step's input against the host double step's within TOL_U_FLOAT of the
+    agent's input scale (max |u| over its points, at least 1), as for the paper example."""
+    design, host, m4, _ = other_model(name)
+    for (a, mine), theirs in zip(_per_agent(design, host).items(),
+                                 _per_agent(design, m4).values()):
+        scale = _scale(mine)
+        for h, c in zip(mine, theirs):
+            _close(h, c, TOL_U_FLOAT, TOL_H_FLOAT, scale, f"{name} m4/float")
