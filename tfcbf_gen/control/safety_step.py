@@ -22,8 +22,9 @@ class SafetyStep:
         self.evaluate = RowEvaluator(rows, n, m)
         self.m = m
         if qp != "tiny":
-            raise TfcbfError("the OSQP back end has no safety rows; [safety] specs use the "
-                             "exact QP (drop --qp osqp)")
+            raise TfcbfError("the OSQP back end has no hard rows; specs with [safety] or a "
+                             "double integrator (its velocity row) use the exact QP (drop "
+                             "--qp osqp)")
 
     def solve(self, ctrl, xbar, t, a, c, f, g):
         """(u, eps, status) for the task row (a, c) plus the hard rows at (xbar, t); ``f``,
