@@ -100,7 +100,7 @@ REFUSALS = {
                   "agents[0].u_max", "needs a finite acceleration box", None),
     "di_box_without_zero": (spec_text("di_box_without_zero", [double_integrator(
         box="u_max = [2.0, 2.0]\nu_min = [0.5, -2.0]")]),
-        "agents[0].u_max", "must contain 0 inside", None),
+        "agents[0].u_min", "must contain 0 inside", None),
     "di_kappa_dt": (spec_text("di_kappa_dt", [double_integrator(
         params="dim = 2, tau = 0.2, v_max = 1.0, kappa_v = 200")]),
         "agents[0].params.kappa_v", "kappa_v dt = 2 > 1", None),
@@ -109,7 +109,7 @@ REFUSALS = {
     # kappa_v v_max^2 = 5 * 0.12^2 = 0.072 < dt A^2 = 0.01 * 8
     "di_vmax_kappa": (spec_text("di_vmax_kappa", [double_integrator(
         params="dim = 2, tau = 0.2, v_max = 0.12")]),
-        "agents[0].params.v_max", "cannot always be met", None),
+        "agents[0].params.kappa_v", "cannot be met at rest", None),
     # braking: 2 v_max min(-u_min, u_max) = 2 * 3 * 0.01 = 0.06 < dt A^2 = 0.01 * 8
     "di_vmax_brake": (spec_text("di_vmax_brake", [double_integrator(
         params="dim = 2, tau = 0.2, v_max = 3.0",
@@ -581,7 +581,7 @@ def test_velocity_row_feasibility_threshold(v_max, ok):
     if ok:
         parse_spec(text, "vthr.toml")
     else:
-        with pytest.raises(SpecError, match="cannot always be met"):
+        with pytest.raises(SpecError, match="cannot be met at rest"):
             parse_spec(text, "vthr.toml")
 
 

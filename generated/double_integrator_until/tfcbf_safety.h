@@ -2,7 +2,7 @@
  * tfcbf_safety.h - hard safety rows beside the task row of one agent's QP ([safety]).
  *
  * Row r of agent k (separation from agent j, or clearance from an obstacle) comes from
- * h_r(xbar) (CasADi-generated with dh_r/dx_k and dh_r/dt, tfcbf_gen/safety.py):
+ * h_r(xbar) (CasADi-generated with dh_r/dx_k and dh_r/dt, tfcbf_gen/synthesis/safety.py):
  *
  *     A_r = dh_r/dx_k g_k,   c_r = -gain_r h_r - dh_r/dt - dh_r/dx_k f_k,   A_r . u >= c_r
  *
@@ -15,7 +15,7 @@
  * multi-row exact QP (tfcbf_qpn_solve). Status: TFCBF_OK (or TFCBF_INACTIVE when no task
  * term is active: task row a = 0, c = 0), TFCBF_QPN_INFEASIBLE (2) when the hard rows
  * cannot all hold within the input box (u: the least-violation input of tfcbf_qpn.h), or
- * an error < 0. The Python twin is tfcbf_gen/safety_step.py and safety.RowEvaluator.
+ * an error < 0. The Python twin is tfcbf_gen/control/safety_step.py and safety.RowEvaluator.
  */
 #ifndef TFCBF_SAFETY_H
 #define TFCBF_SAFETY_H

@@ -19,7 +19,7 @@
  * theta = cfg->theta in (0, 1].  Far from the top of the barrier the cap is inactive and the
  * row is (CLF); near it the demanded ascent shrinks with the distance to the top instead of
  * overshooting it (which reverses the gradient and the input every period).
- * The same operations, in the same order, are in tfcbf_gen/controller.py.
+ * The same operations, in the same order, are in tfcbf_gen/control/controller.py.
  */
 #include "tfcbf_step.h"
 
@@ -50,7 +50,7 @@ int tfcbf_mask(int p, const tfcbf_real *deactivation, tfcbf_real t, tfcbf_real *
 
 /*
  * r^gamma1 and r^gamma2 for r > 0, weighted.  The double build calls pow twice, as
- * tfcbf_gen/controller.py does (bit parity).  The float build writes r^gamma =
+ * tfcbf_gen/control/controller.py does (bit parity).  The float build writes r^gamma =
  * exp(gamma log r): one logf and two expf cost about 200 instructions on a Cortex-M4F where
  * two newlib powf cost about 480, and the link needs no powf (1.9 KB of flash with its
  * rintf; benchmarks/bench_m4.py before and after, README "Firmware").  Error of each term (u = 2^-24; an ulp is at most 2u relative): log r is within

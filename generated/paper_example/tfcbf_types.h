@@ -18,13 +18,13 @@
  *   so that the float build has no hidden promotion to double; it is compiled
  *   with -Wdouble-promotion -Wfloat-conversion -Werror in the tests.  The
  *   CasADi-generated files are rewritten to the same macros by the generator
- *   (tfcbf_gen/cfloat.py); in the double build every macro expands to the very
+ *   (tfcbf_gen/codegen/cfloat.py); in the double build every macro expands to the very
  *   tokens CasADi wrote.
  *
  * Status codes
  *   0 is success, positive values are non-error conditions, negative values
  *   are errors. tfcbf_status_message() (tfcbf_status.c) maps each code to a
- *   constant string. tfcbf_gen/status.py reads this enum (keep the
+ *   constant string. tfcbf_gen/synthesis/status.py reads this enum (keep the
  *   `TFCBF_NAME = value,` form), so Python and C cannot disagree.
  */
 #ifndef TFCBF_TYPES_H

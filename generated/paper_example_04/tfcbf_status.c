@@ -1,6 +1,6 @@
 /*
  * tfcbf_status.c - messages for the status codes of tfcbf_types.h.
- * tfcbf_gen/status.py reads these texts and the codes of tfcbf_types.h: keep one
+ * tfcbf_gen/synthesis/status.py reads these texts and the codes of tfcbf_types.h: keep one
  * case label and one return of a string literal per code.
  */
 #include "tfcbf_types.h"

@@ -12,7 +12,7 @@
  * tfcbf_step.c) and solves the QP exactly (tfcbf_qp.h): a step without hard rows through
  * tfcbf_step_finish() and tfcbf_qp_solve_row(), its weights and box being checked
  * constant data; tfcbf_step_solve() is the same QP with every input checked.  The same
- * arithmetic, in the same order, is in tfcbf_gen/controller.py; the closed loops agree bit
+ * arithmetic, in the same order, is in tfcbf_gen/control/controller.py; the closed loops agree bit
  * for bit.
  *
  * Statuses of a generated step function <name>_<agent>_step(xbar, t, u, eps, H), checked
@@ -30,7 +30,7 @@
  *   TFCBF_ERR_EVAL       a CasADi function failed;
  *   TFCBF_OK             u, eps solve the QP (tfcbf_qp.h), H is the barrier value.
  * A discharged term cannot influence H, however large its h: it enters the smooth minimum
- * as the constant 1e20 (BIG in tfcbf_gen/barrier.py), not as h + 1e20.
+ * as the constant 1e20 (BIG in tfcbf_gen/synthesis/barrier.py), not as h + 1e20.
  */
 #ifndef TFCBF_STEP_H
 #define TFCBF_STEP_H

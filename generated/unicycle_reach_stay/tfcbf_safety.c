@@ -1,8 +1,8 @@
 /*
  * tfcbf_safety.c - hard safety rows and the solver dispatch beside the task row; see
  * tfcbf_safety.h.
- * No allocation, no I/O, no global state. Operation order as in tfcbf_gen/safety.py
- * (RowEvaluator) and tfcbf_gen/safety_step.py; change them together.
+ * No allocation, no I/O, no global state. Operation order as in tfcbf_gen/synthesis/safety.py
+ * (RowEvaluator) and tfcbf_gen/control/safety_step.py; change them together.
  */
 #include "tfcbf_safety.h"
 

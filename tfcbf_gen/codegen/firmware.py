@@ -104,9 +104,11 @@ def _units(kind: str, names) -> list[str]:
     return [f"{n} [{table[n]}]" if n in table else n for n in names]
 
 
-def readme(design: Design, deltas: dict[str, float], libm: dict[str, list[str]]) -> str:
+def readme(design: Design, deltas: dict[str, float], libm: dict[str, list[str]],
+           extra_sources: list[str] = ()) -> str:
     """Text of the folder's ``README.md``; ``libm``: the maths functions each real type's
-    build calls (``{"double": [...], "float": [...]}``, without the ``f`` suffix)."""
+    build calls (``{"double": [...], "float": [...]}``, without the ``f`` suffix);
+    ``extra_sources``: the runtime sources of the hard rows, linked too."""
     spec = design.spec
     name = spec.name
     agents = []
@@ -127,7 +129,11 @@ def readme(design: Design, deltas: dict[str, float], libm: dict[str, list[str]])
             + f"; box [{', '.join(map(repr, a.u_min))}] .. [{', '.join(map(repr, a.u_max))}].\n"
             f"- own block at `{prefix}_OWN_OFFSET` = {b.own.start}; delta = "
             f"{deltas[a.name]!r}; terms deactivate at t = {', '.join(map(repr, deact))} s.\n")
+    runtime = [f"`{f}`" for f in ("tfcbf_step.c", "tfcbf_qp.c", "tfcbf_status.c",
+                                    *extra_sources)]
     return Template(_template("README.md.in")).substitute(
+        runtime_list=", ".join(runtime),
+        runtime_and=", ".join(runtime[:-1]) + " and " + runtime[-1],
         name=name, NAME=name.upper(), spec_file=Path(spec.path).name, dt=repr(spec.dt), horizon=repr(spec.horizon),
         agents="\n".join(agents), m4_flags=" ".join(M4_FLAGS),
         libm=", ".join(f"`{f}`" for f in libm["double"]) or "none",
@@ -144,7 +150,7 @@ def integration_files(design: Design, deltas: dict[str, float], libm: dict[str, 
     ``extra_sources``: the runtime sources beyond the task-only ones (the hard rows')."""
     name = design.spec.name
     return {
-        "README.md": readme(design, deltas, libm).encode(),
+        "README.md": readme(design, deltas, libm, extra_sources).encode(),
         "example/main.c": example_main(design, samples).encode(),
         "example/Makefile": example_makefile(name, extra_sources).encode(),
         "example/startup_mps2_an386.c": _template("example_startup.c").encode(),

@@ -1,4 +1,4 @@
-"""Solver dispatch of a step with hard safety rows (Python twin of ``tfcbf_safety_qp`` in
+"""Solver dispatch of a step with hard safety rows (Python twin of ``tfcbf_safety_solve`` in
 runtime/tfcbf_safety.c).
 
 Fast path: the one-row exact QP (the task row alone, :func:`tfcbf_gen.control.qp.solve_tiny`); if

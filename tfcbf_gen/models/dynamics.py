@@ -106,16 +106,14 @@ class Model:
     def control_output(self, name: str, x):
         """Output ``name`` as the barriers see it, at the SX state column ``x``: the
         control point for ``p`` of a look-ahead model, the output's states otherwise."""
-        idx = self.output_indices(name)
+        import casadi as ca
         if name == "p" and self.kind == "unicycle":
             l, th = self.param("l"), x[2]
-            import casadi as ca
             return ca.vertcat(x[0] + l * ca.cos(th), x[1] + l * ca.sin(th))
+        idx = self.output_indices(name)
         if name == "p" and self.kind == "double_integrator":
-            import casadi as ca
             d, tau = len(idx), self.param("tau")
             return ca.vertcat(*[x[i] + tau * x[d + i] for i in range(d)])
-        import casadi as ca
         return x[idx[0]] if len(idx) == 1 else ca.vertcat(*[x[i] for i in idx])
 
     def control_point(self, x: np.ndarray) -> np.ndarray:

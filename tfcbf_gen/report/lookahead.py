@@ -5,6 +5,7 @@ task the barrier enforces, and what that guarantees for the task as written."""
 from __future__ import annotations
 
 from ..lang.printer import to_text
+from ..lang.syntax import AgentRef, children
 from ..spec.types import Spec
 from ..synthesis.barrier import AgentBarrier
 
@@ -19,13 +20,28 @@ def control_point_text(model) -> str:
             f"(velocity row |v| <= v_max = {v_max:g} m/s, kappa_v {model.param('kappa_v'):g})")
 
 
+def tightened_by(spec: Spec, agent) -> list[str]:
+    """The look-ahead agents the task of ``agent`` mentions (whose offsets its margins
+    contain), in spec order; [safety] may widen the neighbourhood beyond them."""
+    found: set[str] = set()
+
+    def walk(node):
+        if isinstance(node, AgentRef):
+            found.add(node.agent)
+        for c in children(node):
+            walk(c)
+
+    walk(agent.task)
+    return [a.name for a in spec.agents if a.name in found and a.model.lookahead]
+
+
 def check_lines(spec: Spec, ab: AgentBarrier) -> list[str]:
     """``check``'s lines for one agent: its control point, the enforced task."""
     agent, lines = ab.agent, []
     if agent.model.lookahead:
         lines.append(f"  look-ahead (relative degree two): {control_point_text(agent.model)}")
     if agent.control_task is not None:
-        others = [n for n in agent.neighbours if n != agent.name and spec.agent(n).model.lookahead]
+        others = [n for n in tightened_by(spec, agent) if n != agent.name]
         lines.append("  enforced at the control points (each look-ahead agent's p read as its q"
                      + (f"; also {', '.join(others)}" if others else "")
                      + f"): {to_text(agent.control_task)}")
@@ -35,16 +51,19 @@ def check_lines(spec: Spec, ab: AgentBarrier) -> list[str]:
 
 
 def bounds_entry(spec: Spec, ab: AgentBarrier, entry: dict) -> None:
-    """Amend ``bounds`` for an agent whose task mentions a look-ahead agent (in place)."""
+    """Amend ``bounds`` (in place) for an agent whose task mentions a look-ahead agent or
+    that is one itself: the control points its margins account for, the enforced task,
+    what it implies at the positions, and for a double integrator the velocity row."""
     agent = ab.agent
     if agent.control_task is None and not agent.model.lookahead:
         return
     squared = agent.barrier.predicate_form == "squared"
+    names = tightened_by(spec, agent)
+    if agent.model.lookahead and agent.name not in names:
+        names.insert(0, agent.name)
     info = {
-        "control_points": {n: control_point_text(spec.agent(n).model)
-                           for n in agent.neighbours if spec.agent(n).model.lookahead},
-        "offsets": {n: spec.agent(n).model.offset
-                    for n in agent.neighbours if spec.agent(n).model.lookahead},
+        "control_points": {n: control_point_text(spec.agent(n).model) for n in names},
+        "offsets": {n: spec.agent(n).model.offset for n in names},
         "enforced_task": to_text(agent.enforced_task),
         "margins": list(agent.margins),
         "claim": ("every statement above is about the enforced task at the control points; "

@@ -80,7 +80,7 @@ def _agent_regions(design, ab: "AgentBarrier", t, states) -> list[Region]:
     backend = CasadiBackend()
     regions = []
     for j, d in enumerate(ab.terms):
-        pred = written[j] if len(written) == len(ab.terms) else d.term.predicate
+        pred = written[j]  # lowering keeps the task's predicate order
         found = _disc(pred)
         if found is None:
             continue

@@ -71,6 +71,9 @@ def apply(agents: tuple[Agent, ...], constants, dt: float) -> tuple[Agent, ...]:
             if m == 0.0:
                 return pred
             _check_room(pred, m, constant, Location(where, a.task_text, *pred.span))
+            if pred.op == ">=" and is_constant(pred.lhs):  # c >= norm(e): c - m >= norm(e),
+                # the shape the squared form recognises
+                return replace(pred, lhs=BinOp("-", pred.lhs, Num(m), pred.lhs.span))
             side = BinOp("-" if pred.op == "<=" else "+", pred.rhs, Num(m), pred.rhs.span)
             return replace(pred, rhs=side)
 
@@ -100,17 +103,23 @@ def _check_room(pred: Predicate, m: float, constant, loc: Location) -> None:
                              "unicycle, tau or v_max of a double integrator)")
 
 
+def box_reach_squared(u_min, u_max) -> float:
+    """``A^2 = sum_i max(-u_min_i, u_max_i)^2``: the largest ``|a|^2`` the box allows."""
+    return math.fsum(max(-lo, hi) ** 2 for lo, hi in zip(u_min, u_max))
+
+
 def _check_velocity_row(a: Agent, dt: float) -> None:
     """The velocity row of a double integrator is well posed (module docstring)."""
     model, where = a.model, f"agents[{a.index}]"
     v_max, kappa = model.param("v_max"), model.param("kappa_v")
     for i, (lo, hi) in enumerate(zip(a.u_min, a.u_max)):
+        key = "u_max" if not (math.isfinite(hi) and hi > 0.0) else "u_min"
         if not (math.isfinite(lo) and math.isfinite(hi)):
-            raise SpecError(f"{where}.u_max", "a double integrator needs a finite acceleration "
+            raise SpecError(f"{where}.{key}", "a double integrator needs a finite acceleration "
                                               "box (u_max, u_min): the velocity row keeps "
                                               "|v| <= v_max using the largest |a| it allows")
         if not lo < 0.0 < hi:
-            raise SpecError(f"{where}.u_max", f"the acceleration box [{lo:g}, {hi:g}] of axis "
+            raise SpecError(f"{where}.{key}", f"the acceleration box [{lo:g}, {hi:g}] of axis "
                                               f"{i} must contain 0 inside: the agent must be "
                                               "able to brake along every axis")
     if kappa * dt > 1.0:
@@ -122,15 +131,20 @@ def _check_velocity_row(a: Agent, dt: float) -> None:
     if math.hypot(*v0) > v_max:
         raise SpecError(f"{where}.x0", f"the initial speed {math.hypot(*v0):.6g} exceeds "
                                        f"params.v_max = {v_max:g}")
-    a_sq = math.fsum(max(-lo, hi) ** 2 for lo, hi in zip(a.u_min, a.u_max))
+    a_sq = box_reach_squared(a.u_min, a.u_max)
     brake = min(min(-lo, hi) for lo, hi in zip(a.u_min, a.u_max))
     # the row asks -2 v.a >= dt A^2 - kappa (v_max^2 - |v|^2); braking along -v reaches
     # -2 v.a = 2 |v| brake inside the box.  The shortfall dt A^2 - kappa (v_max^2 - s^2)
     # - 2 s brake is convex in s = |v|, so it is <= 0 on [0, v_max] iff it is at both ends
-    if kappa * v_max * v_max < dt * a_sq or 2.0 * v_max * brake < dt * a_sq:
-        raise SpecError(f"{where}.params.v_max",
-                        f"the velocity row cannot always be met: with dt = {dt:g}, the "
-                        f"acceleration box (sum of squares {a_sq:g}) and kappa_v = {kappa:g}, "
-                        f"braking {brake:g} m/s^2 does not undo one period's worst "
-                        f"acceleration near v_max = {v_max:g}; raise v_max or kappa_v, "
+    if kappa * v_max * v_max < dt * a_sq:  # s = 0: at rest
+        raise SpecError(f"{where}.params.kappa_v",
+                        f"the velocity row cannot be met at rest: kappa_v v_max^2 = "
+                        f"{kappa * v_max * v_max:g} is below dt A^2 = {dt * a_sq:g} (A^2 = "
+                        f"{a_sq:g}, the largest |a|^2 of the box); raise kappa_v or v_max, "
                         "or shorten dt")
+    if 2.0 * v_max * brake < dt * a_sq:  # s = v_max
+        raise SpecError(f"{where}.params.v_max",
+                        f"the velocity row cannot always be met at v_max = {v_max:g}: braking "
+                        f"{brake:g} m/s^2 gives 2 v_max b = {2.0 * v_max * brake:g}, below "
+                        f"dt A^2 = {dt * a_sq:g} (one period's worst acceleration); raise "
+                        "v_max, or shorten dt")

@@ -43,7 +43,6 @@ states enter ``xbar_k`` like the task neighbours).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -53,6 +52,7 @@ from .barrier import AgentBarrier
 from .prepare import stacked_symbols
 from .fastfn import Evaluator
 from ..models.dynamics import velocity_row
+from ..spec.lookahead import box_reach_squared
 from ..spec.types import Spec
 
 
@@ -106,9 +106,7 @@ def build_rows(spec: Spec, ab: AgentBarrier) -> SafetyRows | None:
         model = agent.model
         nominal, nominal_doc = _hold_control_point(model), (
             f"a = -v / tau (tau = {model.param('tau'):g} s): dq/dt = 0, the control point held")
-        a_sq = math.fsum(max(-lo, hi) ** 2 for lo, hi in zip(agent.u_min, agent.u_max))
-        kv, slack = velocity_row(agent.model, spec.dt, a_sq)
-        model = agent.model
+        kv, slack = velocity_row(model, spec.dt, box_reach_squared(agent.u_min, agent.u_max))
         v = ca.vertcat(*[block(agent.name)[i] for i in model.output_indices("v")])
         hs.append(model.param("v_max") ** 2 - ca.sumsqr(v) - slack)
         labels.append(f"velocity {agent.name}")
@@ -136,6 +134,8 @@ def _hold_control_point(model) -> tuple[float, ...]:
     for i in range(d):
         N[i * n + d + i] = -1.0 / model.param("tau")
     return tuple(N)
+
+
 class RowEvaluator:
     """Python twin of ``tfcbf_safety_rows`` (runtime/tfcbf_safety.c): the rows (A_r, c_r)
     from h, dh/dx_k, dh/dt and f_k, g_k, in the C's operation order."""
