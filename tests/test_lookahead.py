@@ -848,3 +848,57 @@ def test_refused_with_a_located_message_and_nothing_written(cli, key):
     n = len(carets) - at
     assert carets[at:] == "^" * n
     assert source[at:at + n] == offending, (source, carets)
+
+
+# ====================================== 7. bounds never claims what a run of it violates
+
+
+def _disc_values(traj, spec, name, centre, radius, control_point: bool):
+    """radius - |x - centre| along the run, x the position p (or the control point q),
+    from the recorded states and the model's closed forms (not through the barrier)."""
+    model = spec.agent(name).model
+    x = traj.x[name]
+    pts = model.control_point(x) if control_point else x[:, list(model.output_indices("p"))]
+    return radius - np.linalg.norm(pts - np.asarray(centre, dtype=float), axis=1)
+
+
+def test_bounds_claims_satisfaction_only_where_the_run_satisfies_the_task():
+    """A unicycle spec for which `bounds` claims satisfaction: the run satisfies the task as
+    written at the positions (monitor, and the disc distance computed here), and the
+    tightened disc holds at the control point from each deadline on, which is what the
+    claim is about.  Then the same with the deadlines too close, which `bounds` does not
+    claim and gives its reasons for."""
+    from tfcbf_gen.report.texts import bounds_data
+    spec = load_spec(SPECS / "lookahead_uni_guaranteed.toml")
+    design = tfcbf_gen.build(spec)
+    g = bounds_data(design)["agents"]["r1"]["guarantee"]
+    assert g["satisfaction_guaranteed"] and g["reasons"] == []
+    traj = api.simulate(design)
+    assert api.robustness(spec, traj)["r1"].satisfied
+    ab = design.agents[0]
+    assert [d.tstar for d in ab.terms] == [6.0, 9.0]
+    at_p = _disc_values(traj, spec, "r1", [2, 1], 0.6, control_point=False)
+    at_q = _disc_values(traj, spec, "r1", [2, 1], 0.6 - 0.1, control_point=True)
+    t = traj.t
+    assert at_q[np.searchsorted(t, 6.0 - 1e-9)] >= 0.0        # F: at its deadline
+    assert np.all(at_q[(t >= 9.0 - 1e-9) & (t <= 10.0)] >= 0.0)  # G: over its interval
+    assert np.all(at_p >= at_q - 1e-12)  # (8.3): the written disc at p is never worse
+
+    close = spec_text("close", [unicycle(task="F[1,2](norm(r1.p - [2, 1]) <= 0.6) & "
+                                              "G[2,3](norm(r1.p - [2, 1]) <= 0.6)")],
+                      horizon=3.0)
+    design = tfcbf_gen.build(parse_spec(close, "close.toml"))
+    g = bounds_data(design)["agents"]["r1"]["guarantee"]
+    assert not g["satisfaction_guaranteed"] and g["reasons"], g
+
+
+def test_bounds_never_claims_task_satisfaction_beside_the_velocity_row():
+    """A double integrator's velocity row can override its task row: `bounds` keeps the
+    verdict it would give without the row apart and does not claim satisfaction."""
+    from tfcbf_gen.report.texts import bounds_data
+    design = tfcbf_gen.build(load_spec(SPECS / "lookahead_di_reach.toml"))
+    e = bounds_data(design)["agents"]["r1"]
+    assert e["guarantee"]["satisfaction_guaranteed"] is False
+    assert "satisfaction_guaranteed_without_velocity_row" in e["guarantee"]
+    assert "override the task row" in e["lookahead"]["velocity_row"]
+    assert e["lookahead"]["margins"] and all(m > 0 for m in e["lookahead"]["margins"])
