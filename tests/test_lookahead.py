@@ -902,3 +902,20 @@ def test_bounds_never_claims_task_satisfaction_beside_the_velocity_row():
     assert "satisfaction_guaranteed_without_velocity_row" in e["guarantee"]
     assert "override the task row" in e["lookahead"]["velocity_row"]
     assert e["lookahead"]["margins"] and all(m > 0 for m in e["lookahead"]["margins"])
+
+
+def test_the_analytic_delta_bounds_the_gradient_through_control_points():
+    """delta_method = "analytic" for predicates on control points (the Jacobian of q in the
+    state varies with theta): the a-priori bound C |dq/dx| is at least the largest gradient
+    Latin-hypercube sampling finds, and is finite (it was refused before: check passed and
+    generate failed)."""
+    from tfcbf_gen.design import analysis
+    spec = load_spec(ROOT / "specs" / "mixed_follow.toml")
+    design = tfcbf_gen.build(spec, policy="fixed")
+    for ab in design.agents:
+        bound = analysis.delta_analytic(design, ab).value
+        sampled = analysis.delta_sampled(design, ab).value
+        assert bound is not None and math.isfinite(bound), ab.agent.name
+        assert bound >= sampled, (ab.agent.name, bound, sampled)
+    uni = design.agents[1]
+    assert analysis.delta_analytic(design, uni).value <= 1.001 * math.sqrt(2 * 1.01) + 1e-3

@@ -76,6 +76,7 @@ def _grad_columns(ab: AgentBarrier, gradient: str) -> np.ndarray:
 def delta_analytic(design: Design, ab: AgentBarrier) -> DeltaEstimate:
     spec, agent = design.spec, ab.agent
     xs, _, lookup = stacked_symbols(spec, ab.neighbours)
+    xs_phys, _, phys_lookup = stacked_symbols(spec, ab.neighbours, physical=True)
     cols = _grad_columns(ab, spec.analysis.delta_gradient)
     worst = 0.0
     for d in ab.terms:
@@ -95,10 +96,42 @@ def delta_analytic(design: Design, ab: AgentBarrier) -> DeltaEstimate:
                 A = np.asarray(ca.evalf(J), dtype=float)[:, cols]
                 worst = max(worst, float(np.linalg.norm(A, 2)))
                 continue
+            bound = _lookahead_norm_bound(spec, ab, lhs.args[0], phys_lookup, xs_phys, cols)
+            if bound is not None:
+                worst = max(worst, bound)
+                continue
         return DeltaEstimate("analytic", None, f"no a-priori gradient bound for "
                                                f"'{to_text(pred)}'")
     return DeltaEstimate("analytic", round_up(agent.tuning.c_tilde * worst),
                          "C~ max_j sup |dh_j/dxbar| (a bound)")
+
+
+def _lookahead_norm_bound(spec, ab: AgentBarrier, e_node, phys_lookup, xs_phys,
+                          cols: np.ndarray) -> float | None:
+    """``sup |d norm(e)/dxbar|`` over ``cols`` for ``e`` affine in the positions, read at
+    the control points of look-ahead agents (docs/method.md §8): ``e = C q(xbar)``, so the
+    Jacobian is ``C`` times the block-diagonal ``dq_a/dx_a``, whose blocks have norm at most
+    ``Model.control_gain`` (``sqrt(1 + l^2)``, ``sqrt(1 + tau^2)``, 1 for ``q = p``).
+    Hence ``|J[:, cols]| <= |C[:, positions of the agents with a column in cols]|`` times
+    the largest gain among those agents that ``e`` mentions.  None if ``e`` is not affine in the positions."""
+    e = evaluate(e_node, CasadiBackend(), phys_lookup)
+    J = ca.jacobian(e, xs_phys)
+    if ca.depends_on(J, xs_phys):
+        return None
+    C = np.asarray(ca.evalf(J), dtype=float)
+    keep, gain, off = [], 0.0, 0
+    chosen = set(int(c) for c in cols)
+    for name in ab.neighbours:
+        model = spec.agent(name).model
+        block = [off + i for i in model.output_indices("p")] if "p" in dict(model.outputs) \
+            else []
+        if chosen & set(range(off, off + model.n)) and np.any(C[:, block]):
+            keep += block
+            gain = max(gain, model.control_gain)
+        off += model.n
+    if not keep:
+        return 0.0
+    return float(np.linalg.norm(C[:, keep], 2)) * gain
 
 
 def delta_sampled(design: Design, ab: AgentBarrier) -> DeltaEstimate:

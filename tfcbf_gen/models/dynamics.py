@@ -103,6 +103,17 @@ class Model:
             return self.param("tau") * self.param("v_max")
         return 0.0
 
+    @property
+    def control_gain(self) -> float:
+        """``sup_x |dq/dx|`` (spectral norm of the control point's Jacobian in the state):
+        ``sqrt(1 + l^2)`` for the unicycle (``[I, l (-sin, cos)^T]``), ``sqrt(1 + tau^2)``
+        for the double integrator (``[I, tau I]``), 1 where ``q = p`` (a selection)."""
+        if self.kind == "unicycle":
+            return math.sqrt(1.0 + self.param("l") ** 2)
+        if self.kind == "double_integrator":
+            return math.sqrt(1.0 + self.param("tau") ** 2)
+        return 1.0
+
     def control_output(self, name: str, x):
         """Output ``name`` as the barriers see it, at the SX state column ``x``: the
         control point for ``p`` of a look-ahead model, the output's states otherwise."""
