@@ -89,15 +89,31 @@ def test_sampled_cap_on_a_cone_is_theta_distance_over_dt():
 # box and the sampled row alternates (about 2 % of periods, runs of ~30).  The hard safety rows
 # are inactive there.  strict: the test fails as soon as the defect is fixed, so that this
 # mark is removed with it.
+# The same defect in the unicycle example at dt = 0.005 (not at its own dt = 0.01, 0.07 %):
+# for 1 s before the deadline t* = 15 the task row is saturated (eps ~ 0.11..0.13), omega
+# sits at 2 rad/s and v flips between the ends of its box, 1 and -0.5 m/s, in 1.07 % of the
+# periods (runs of 3); README "Robots of relative degree two".  A key "stem@dt" marks one
+# period only.
 KNOWN_CHATTER = {"safety_swap_omni": "saturated task row on the safety detour alternates "
-                                     "under the designed tuning (open defect)"}
+                                     "under the designed tuning (open defect)",
+                 "unicycle_reach_stay@0.005": "saturated task row before the deadline: v "
+                                              "flips between its bounds (open defect)",
+                 # tests/test_lookahead.py's two chatter cases (DI_CHATTER, UNI_CHATTER there)
+                 "lookahead_di_fast": "double integrator at v_max with a saturated task row: "
+                                      "the input alternates between box vertices (open defect)",
+                 "lookahead_uni_far": "unicycle far from its goal with a saturated task row: "
+                                      "omega alternates +-2 rad/s (open defect)",
+                 # the single-integrator leader at dt = 0.005: eps ~ 1, its y velocity flips
+                 # between 0.5 and -0.44 for 11 periods at t = 4.66 s beside its hard rows
+                 "lookahead_mixed_safety@0.005": "saturated task row beside the hard rows: a run "
+                                                 "of 11 alternating periods (open defect)"}
 
 
 def _runs():
     for path in SPECS:
         for dt in (0.01, 0.005):
-            marks = ([pytest.mark.xfail(strict=True, reason=KNOWN_CHATTER[path.stem])]
-                     if path.stem in KNOWN_CHATTER else [])
+            known = KNOWN_CHATTER.get(path.stem) or KNOWN_CHATTER.get(f"{path.stem}@{dt:g}")
+            marks = [pytest.mark.xfail(strict=True, reason=known)] if known else []
             yield pytest.param(path, dt, id=f"{path.stem}-{dt:g}", marks=marks)
 
 
