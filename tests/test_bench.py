@@ -64,6 +64,62 @@ def test_bench_quick_json(tmp_path):
 
 
 @pytest.mark.slow
+def test_bench_quick_spec_json(tmp_path):
+    """--spec NAME: the per-agent rows for another folder (here mixed_follow: three models,
+    hard rows, steps that run the multi-row QP), with the paper example measured in the same
+    run, and a one-line note for each part that does not apply."""
+    out = tmp_path / "spec.json"
+    proc = subprocess.run([sys.executable, str(BENCH), "--quick", "--spec", "mixed_follow",
+                           "--json", str(out), "--build", str(tmp_path / "build")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    doc = json.loads(out.read_text())
+    assert doc["errors"] == {}, doc["errors"]
+    metrics, agents = doc["metrics"], ("lead", "uni", "dbl")
+    keys = ["c_step_ns", "ir_step", "python_step_us", "python_run_tiny_s", "c_run_s",
+            "ir_c_run", "paper_c_step_ns", "paper_ir_step", "paper_python_step_us",
+            "ratio_c_step_vs_paper", "ratio_ir_step_vs_paper"]
+    keys += [f"{k}_{a}{u}" for a in agents
+             for k, u in (("c_step", "_ns"), ("ir_step", ""), ("python_step", "_us"),
+                          ("ratio_c_step", "_vs_paper"), ("ratio_ir_step", "_vs_paper"))]
+    keys += [f"paper_{k}_{a}{u}" for a in AGENTS
+             for k, u in (("c_step", "_ns"), ("ir_step", ""), ("python_step", "_us"))]
+    slow = [a for a in agents if doc["info"]["multirow_periods"][a]]
+    assert slow, doc["info"]["multirow_periods"]  # the followers' pair/velocity rows bind
+    keys += [f"multirow_c_step_{a}_ns" for a in slow] + [f"multirow_ir_step_{a}" for a in slow]
+    missing = [k for k in keys if k not in metrics]
+    assert not missing, f"missing metrics: {missing}"
+    for key, value in metrics.items():
+        assert isinstance(value, (int, float)) and math.isfinite(value) and value > 0, (key, value)
+    for key in ("c_step_vs_python_max_du", "c_step_vs_python_max_dH", "c_run_vs_python_max_dx",
+                "paper_c_step_vs_python_max_du"):
+        value = doc["accuracy"][key]
+        assert math.isfinite(value) and value >= 0, (key, value)
+    # the C measured is the checked-in folder, the Python the current code: bit-identical
+    # when the folder is what the current code generates (whether it is, is
+    # tests/test_codegen.py::test_checked_in_folders_are_up_to_date's concern)
+    assert doc["info"]["generated_matches_checked_in"] in (True, False)
+    if doc["info"]["generated_matches_checked_in"]:
+        for key in ("c_step_vs_python_max_du", "c_step_vs_python_max_dH",
+                    "c_run_vs_python_max_dx"):
+            assert doc["accuracy"][key] == 0.0, (key, doc["accuracy"][key])
+    # hard rows everywhere: no OSQP, no one-row QP alone; the paper-only parts are noted
+    assert set(doc["skipped"]) == {"osqp", "qp_alone", "design"}
+    assert not any(k.startswith(("osqp", "c_qp", "ir_qp", "build_")) for k in metrics)
+    for note in doc["skipped"].values():
+        assert f"  skipped: {note}" in proc.stdout, note
+    assert "one agent step of the paper example < 1 us" not in proc.stdout
+
+
+def test_bench_spec_refuses_an_unknown_name(tmp_path):
+    proc = subprocess.run([sys.executable, str(BENCH), "--quick", "--spec", "no_such_spec",
+                           "--build", str(tmp_path / "build")],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode != 0
+    assert "no spec specs/no_such_spec.toml" in proc.stderr
+
+
+@pytest.mark.slow
 def test_bench_m4_runs_and_reports_every_figure(tmp_path):
     """benchmarks/bench_m4.py (the README's firmware table and its "observed" accuracy
     figures) runs end to end on QEMU; its JSON holds every number, positive and finite.
