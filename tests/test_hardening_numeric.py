@@ -362,3 +362,31 @@ def test_item10_huge_states_and_bounds_are_refused(old, new, where):
     with pytest.raises(SpecError, match="exceeds the magnitude 1e\\+09") as info:
         parse_spec(one().replace(old, new))
     assert info.value.location.path == where
+
+
+def test_item7_ctrl_c_at_any_moment_of_bounds_exits_130(tmp_path):
+    """Interrupts spread over `python -m tfcbf_gen bounds` after start-up (the existing
+    item-7 times are 1.5 and 4 s): each run exits 130 without a traceback.  CPython's -m
+    path ended some runs by SIGINT (-2) after "interrupted" when a C extension's callback had
+    seen the KeyboardInterrupt first (measured here at 0.4-0.7 s and 1.2 s; which moments
+    depends on the machine); tfcbf_gen.cli.main.exit_code_after_interrupt clears that."""
+    codes = []
+    for i, after in enumerate((1.5, 1.8, 2.1, 2.5, 3.0)):
+        (tmp_path / str(i)).mkdir()
+        code, _, err = _interrupt(["bounds", PAPER], after, cwd=tmp_path / str(i))
+        codes.append((after, code, "Traceback" in err))
+    assert all(code == 130 and not tb for _, code, tb in codes), codes
+
+
+def test_item7_the_interrupt_flag_of_the_m_path_is_cleared_for_130_only():
+    """The flag CPython's -m path turns into a SIGINT exit: set, it is cleared by an
+    interrupted run's exit code (130) and left alone for any other code."""
+    import ctypes
+    from tfcbf_gen.cli.main import exit_code_after_interrupt
+    flag = ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt")
+    try:
+        flag.value = 1
+        assert exit_code_after_interrupt(0) == 0 and flag.value == 1
+        assert exit_code_after_interrupt(130) == 130 and flag.value == 0
+    finally:
+        flag.value = 0

@@ -1,5 +1,5 @@
 import sys
 
-from .cli.main import main
+from .cli.main import main, exit_code_after_interrupt
 
-sys.exit(main())
+sys.exit(exit_code_after_interrupt(main()))

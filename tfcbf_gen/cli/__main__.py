@@ -1,5 +1,5 @@
 import sys
 
-from .main import main
+from .main import exit_code_after_interrupt, main
 
-sys.exit(main())
+sys.exit(exit_code_after_interrupt(main()))

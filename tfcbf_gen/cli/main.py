@@ -196,5 +196,21 @@ def main(argv: list[str] | None = None) -> int:
         return 3
 
 
+def exit_code_after_interrupt(code: int) -> int:
+    """``code``, and for ``python -m tfcbf_gen`` an interrupted run (130) that really exits
+    with 130.  CPython's ``-m`` path ends the process by SIGINT (exit status -2, no
+    traceback) when *any* nested evaluation of the run saw a KeyboardInterrupt, even one
+    this module caught and turned into 130 (``_Py_UnhandledKeyboardInterrupt`` stays set
+    once a C extension's callback was interrupted); a console script or ``-c`` exits with
+    130.  The flag is cleared where the interpreter exposes it."""
+    if code == 130:
+        try:
+            import ctypes
+            ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt").value = 0
+        except (ImportError, ValueError, AttributeError, OSError):  # another interpreter
+            pass
+    return code
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(exit_code_after_interrupt(main()))
